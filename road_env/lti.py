@@ -459,22 +459,28 @@ def free_response(system: DiscreteSystem, x0: np.ndarray, n_samples: int,
                   workspace: Workspace | None = None) -> np.ndarray:
     """Zero-input response ``C A^k x0`` of the first output, ``k = 0 .. n_samples - 1``.
 
-    The states ``A^k x0`` are filled by doubling (``[X, A^m X]``): ``log2(n_samples)``
-    products and no per-sample loop, for one sequence where a block recursion's set-up
-    would cost more than the arithmetic.
+    Block by block: the states at the block starts, ``(A^L)^b x0``, are filled by doubling
+    (``[S, S (A^L)^m]``, ``log2(n_blocks)`` small products), and each block's outputs are
+    then those states through ``C A^j``, ``j < L``: one product for the whole sequence. The
+    states of only one sample in :data:`BLOCK` are formed, where a per-sample doubling
+    would write (and read back) all ``n_states * n_samples`` of them.
     """
+    n, block = system.n_states, BLOCK
+    n_blocks = max(-(-n_samples // block), 1)
     work = Workspace() if workspace is None else workspace
-    n = system.n_states
-    states = work.get("free_states", (n, max(n_samples, 1)))  # column k: A^k x0
-    states[:, 0] = x0
-    filled, power = 1, system.A  # A^filled
-    while filled < n_samples:
-        take = min(filled, n_samples - filled)
-        # (n, n) @ (n, many): the shape BLAS runs fastest (not (many, n) @ (n, n)).
-        np.matmul(power, states[:, :take], out=states[:, filled:filled + take])
+    powers = _powers(system.A, block)  # A^0 .. A^L
+    observe = system.C[0] @ powers[:block]  # (L, n): row j is C A^j
+    starts = work.get("free_starts", (n_blocks, n))  # row b: (A^L)^b x0
+    starts[0] = x0
+    filled, step = 1, powers[block].T  # step = ((A^L)^filled)^T
+    while filled < n_blocks:
+        take = min(filled, n_blocks - filled)
+        np.matmul(starts[:take], step, out=starts[filled:filled + take])
         filled += take
-        power = power @ power
-    return system.C[0] @ states[:, :n_samples]
+        step = step @ step
+    out = work.get("free_out", (n_blocks, block))
+    np.matmul(starts, observe.T, out=out)
+    return out.reshape(-1)[:n_samples]
 
 @lru_cache(maxsize=8)
 def _lags(block: int) -> tuple[np.ndarray, np.ndarray]:
@@ -491,13 +497,19 @@ def _gaps(group: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _powers(a: np.ndarray, count: int) -> np.ndarray:
-    """``A^0 .. A^count`` stacked, ``(count + 1, n, n)``, by doubling the stack."""
-    powers = np.empty((count + 1, *a.shape))
-    powers[0] = np.identity(a.shape[0])
+    """``A^0 .. A^count`` stacked, ``(count + 1, n, n)``, by doubling the stack.
+
+    Each doubling is one 2-D product, the stacked powers as one tall matrix times the
+    newest power: a batched ``matmul`` of small matrices would make one BLAS call each.
+    """
+    n = a.shape[0]
+    powers = np.empty((count + 1, n, n))
+    powers[0] = np.identity(n)
     filled, top = 1, a  # top = A^filled
     while filled <= count:
         take = min(filled, count + 1 - filled)
-        powers[filled:filled + take] = powers[:take] @ top
+        np.matmul(powers[:take].reshape(take * n, n), top,
+                  out=powers[filled:filled + take].reshape(take * n, n))
         filled += take
         top = powers[filled - 1] @ a if filled <= count else top
     return powers

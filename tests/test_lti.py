@@ -7,7 +7,7 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from road_env.lti import BLOCK, DiscreteSystem, FOHSystem, foh_discretise
+from road_env.lti import BLOCK, DiscreteSystem, FOHSystem, foh_discretise, free_response
 
 
 def random_stable_system(rng, n, p):
@@ -102,6 +102,21 @@ def test_discrete_system_against_explicit_loop():
     y, end = DiscreteSystem(a, b, c, d).simulate(u, x)
     np.testing.assert_allclose(y, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(end, state, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("n_samples", [1, 2, BLOCK - 1, BLOCK, BLOCK + 1, 3 * BLOCK + 5, 5000])
+def test_free_response_against_explicit_loop(n_samples):
+    rng = np.random.default_rng(n_samples)
+    a, b, c, d = foh_like(*random_stable_system(rng, 6, 1))
+    x0 = rng.standard_normal(6)
+    expected = np.empty(n_samples)
+    state = x0.copy()
+    for k in range(n_samples):
+        expected[k] = c[0] @ state
+        state = a @ state
+    got = free_response(DiscreteSystem(a, b, c, d), x0, n_samples)
+    assert got.shape == (n_samples,)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * np.max(np.abs(expected)))
 
 
 def test_from_sos_and_series_connection_match_sosfilt():
