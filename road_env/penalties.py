@@ -11,10 +11,13 @@ Unstable gains get :data:`UNSTABLE_PENALTY`, a large finite number, and a flag, 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 import scipy.linalg.blas
+import scipy.signal
 
+from road_env import interleaved
 from road_env.filters import HighPass
 from road_env.lti import (
     GRANULE,
@@ -77,10 +80,13 @@ class TimeDomainPenalty:
     the samples after ``transient_s`` and before the last ``tail_s``, where ``hp`` is the
     zero-phase high-pass (:meth:`HighPass.zero_phase`); the penalty is its mean over roads.
 
-    The true roads are filtered once. Each candidate then costs one matrix exponential,
-    one block recursion (:mod:`road_env.lti`) that runs the observer and the forward
-    high-pass together over all roads, and one backward recursion on the error, all in
-    buffers kept from call to call.
+    The measurements and the true roads are filtered once (the forward half of the
+    high-pass commutes with the observer). Each candidate then costs one matrix
+    exponential, one forward recursion of the observer over all roads and one backward
+    recursion of the high-pass on the error, in buffers kept from call to call: compiled
+    (:mod:`road_env.interleaved`) where the extension was built, else numpy block
+    recursions (:mod:`road_env.lti`). Both agree with ``control.forced_response`` to
+    about 1e-13 of the peak.
 
     Parameters
     ----------
@@ -94,6 +100,17 @@ class TimeDomainPenalty:
         Filter that removes what no accelerometer sees.
     transient_s, tail_s : float
         Seconds skipped at the start (observer and filter start-up) and at the end.
+    backend : {"auto", "compiled", "numpy"}
+        The recursions: compiled, numpy block recursions, or compiled where available
+        (the default).
+
+    Raises
+    ------
+    ValueError
+        If the window leaves no samples, a road is flat after the high-pass, or
+        ``backend`` is unknown.
+    RuntimeError
+        If ``backend="compiled"`` and the extension was not built.
 
     Notes
     -----
@@ -101,7 +118,13 @@ class TimeDomainPenalty:
     """
 
     def __init__(self, road_set: RoadSet, car: QuarterCar, *, highpass: HighPass | None = None,
-                 transient_s: float = 2.0, tail_s: float = 0.5) -> None:
+                 transient_s: float = 2.0, tail_s: float = 0.5,
+                 backend: Literal["auto", "compiled", "numpy"] = "auto") -> None:
+        if backend not in ("auto", "compiled", "numpy"):
+            raise ValueError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}")
+        if backend == "compiled" and not interleaved.AVAILABLE:
+            raise RuntimeError("backend='compiled' but road_env._recursion was not built "
+                               "(it needs a C compiler at install)")
         n_used = road_set.n_samples - road_set.n_samples % GRANULE
         if n_used < road_set.n_samples:
             road_set = replace(road_set, road=road_set.road[:, :n_used],
@@ -117,22 +140,47 @@ class TimeDomainPenalty:
                              f"of a {road_set.n_samples / fs:.3g} s drive to score")
         self.window = slice(start, stop)
         self._filter = DiscreteSystem.from_sos(self.highpass.sos(fs))
-        # The forward pass of the high-pass commutes with the observer (both linear, time-
-        # invariant, from rest), so it is applied once, here, to the measurements: then
-        # each candidate runs only the observer forward. Sensor-major, so that H r is one
-        # matrix-vector product into the buffer the recursions then work in, in place.
-        measured = np.ascontiguousarray(road_set.measured.transpose(1, 0, 2))
-        with single_threaded_blas():
-            self._measured_forward = self._filter.simulate(measured)[0][:, :, 0]
-        self._first_measured = measured[:, :, 0]  # (sensors, roads)
+        fits = (self.model.n_states + 1 <= interleaved.MAX_STATES
+                and self._filter.n_states <= interleaved.MAX_STATES)
+        if backend == "compiled" and not fits:
+            raise ValueError(f"backend='compiled' runs at most {interleaved.MAX_STATES} "
+                             f"states; this filter has {self._filter.n_states}")
+        self.backend = ("compiled" if backend == "compiled"
+                        or (backend == "auto" and interleaved.AVAILABLE and fits) else "numpy")
         road = road_set.road
-        true_forward = self._filter.simulate(road, self._filter.steady_state(road[:, 0]))[0]
-        self._true_forward = np.ascontiguousarray(true_forward[:, 0])
         true_hp = self.highpass.zero_phase(road, fs)
         self.true_power = np.sum(true_hp[:, self.window] ** 2, axis=-1)
         if np.any(self.true_power <= 0):
             raise ValueError("a road of the set is flat after the high-pass; it cannot be scored")
         self._work = Workspace()
+        # The forward pass of the high-pass commutes with the observer (both linear, time-
+        # invariant, from rest), so it is applied once, here, to the measurements: then
+        # each candidate runs only the observer forward. The true roads' forward pass
+        # starts from the steady state of their first sample, as sosfiltfilt's does.
+        # Sample by sample, not by the block recursion: for a high-pass with poles this near
+        # z = 1 that loses digits (the error signal to 1e-10 of the peak, against 1e-12,
+        # measured against long-double sosfilt).
+        measured = np.ascontiguousarray(road_set.measured.transpose(1, 0, 2))
+        self._first_measured = np.ascontiguousarray(measured[:, :, 0])  # (sensors, roads)
+        true_start = self._filter.steady_state(road[:, 0])  # (roads, filter states)
+        if self.backend == "compiled":
+            # Interleaved, eight roads a group, as the compiled recursion reads them, and
+            # filtered by it (the measurements to 2e-14 of the peak, sosfilt to 2e-13).
+            lanes = [interleaved.interleave(sensor) for sensor in measured]
+            for sensor in lanes:
+                state = np.zeros((sensor.shape[0], self._filter.n_states, interleaved.LANES))
+                interleaved.run(self._filter, sensor, state, sensor)
+            self._measured_lanes = np.ascontiguousarray(np.stack(lanes, axis=2))
+            self._true_lanes = interleaved.interleave(road)
+            interleaved.run(self._filter, self._true_lanes,
+                            interleaved.interleave_states(true_start), self._true_lanes)
+        else:
+            # scipy's sosfilt. Sensor-major, so that H r is one matrix-vector product into
+            # the buffer the recursions then work in, in place.
+            sos = self.highpass.sos(fs)
+            self._measured_forward = scipy.signal.sosfilt(sos, measured, axis=-1)
+            zi = scipy.signal.sosfilt_zi(sos)[:, None, :] * road[None, :, :1]
+            self._true_forward = scipy.signal.sosfilt(sos, road, axis=-1, zi=zi)[0]
 
     def observer(self, G: float, H: np.ndarray) -> RecoveryObserver:
         """The observer these gains make, on this penalty's model."""
@@ -144,7 +192,12 @@ class TimeDomainPenalty:
 
     def error(self, G: float, H: np.ndarray) -> np.ndarray:
         """``hp(recovered) - hp(true)`` for every road, ``(n_roads, n_samples)``."""
-        return self._error(self.observer(G, H)).copy()
+        observer = self.observer(G, H)
+        with single_threaded_blas():
+            if self.backend == "compiled":
+                return interleaved.deinterleave(self._error_lanes(observer),
+                                                self.road_set.n_roads)
+            return self._error(observer).copy()
 
     def _error(self, observer: RecoveryObserver) -> np.ndarray:
         """``hp(recovered) - hp(true)``, ``(n_roads, n_samples)``, in this penalty's buffer.
@@ -152,29 +205,56 @@ class TimeDomainPenalty:
         Overwritten by the next call; copy it to keep it.
         """
         shape = self.road_set.road.shape
+        # All the small set-up first, the passes over the roads after: one pass evicts
+        # the caches that small products live on (each then costs several times more).
         observer_system = observer.simulator(self.road_set.fs)
-        signal = self._work.get("signal", shape)
-        np.matmul(observer.H, self._measured_forward.reshape(len(observer.H), -1),
-                  out=signal.reshape(-1))
+        discrete = observer_system.discrete
+        kernel = discrete.kernel
+        kernel.matrices(reverse=False)
         # hp_forward(recovered) = observer(hp_forward(q)) from rest, plus the forward-
         # filtered free response of the observer's start: xi[0] = -Bd1 q[0] on every road
         # (q = H r), a multiple of one sequence g = hp_forward(C A^k Bd1).
-        discrete = observer_system.discrete
-        discrete.kernel.run_rows(signal, np.zeros((shape[0], discrete.n_states)), self._work,
-                                 destroy_input=True)
         chain = discrete.then(self._filter)
         start = np.concatenate([observer_system.bd1, np.zeros(self._filter.n_states)])
         free = free_response(chain, start, shape[1], self._work)
         first_q = observer.H @ self._first_measured
+        signal = self._work.get("signal", shape)
+        np.matmul(observer.H, self._measured_forward.reshape(len(observer.H), -1),
+                  out=signal.reshape(-1))
+        kernel.run_rows(signal, np.zeros((shape[0], discrete.n_states)), self._work,
+                        destroy_input=True)
         scipy.linalg.blas.dger(-1.0, free, first_q, a=signal.T, overwrite_a=True)
-        # The recovered road starts at exactly 0, so its forward pass's steady-state start
-        # is the zero state used above. The backward pass, by linearity on the difference
-        # of the two forward passes, from the steady state of its first sample (the last
-        # in time).
         signal -= self._true_forward
         state = self._filter.steady_state(signal[:, -1])
         self._filter.kernel.run_rows(signal, state, self._work, reverse=True,
                                      destroy_input=True)
+        return signal
+
+    def _error_lanes(self, observer: RecoveryObserver, squares: np.ndarray | None = None
+                     ) -> np.ndarray:
+        """:meth:`_error` by the compiled recursion, ``(n_groups, n_samples, LANES)``.
+
+        The same steps in two passes: the observer forward on the forward-filtered
+        measurements, less the start correction and the forward-filtered true roads; then
+        the high-pass backward, summing the squares over :attr:`window` into ``squares``
+        ``(n_groups, LANES)`` if given. Overwritten by the next call.
+        """
+        n_roads, n_samples = self.road_set.road.shape
+        observer_system = observer.simulator(self.road_set.fs)
+        discrete = observer_system.discrete
+        chain = discrete.then(self._filter)
+        start = np.concatenate([observer_system.bd1, np.zeros(self._filter.n_states)])
+        free = free_response(chain, start, n_samples, self._work)
+        groups = self._true_lanes.shape[0]
+        first_q = np.zeros((groups, interleaved.LANES))
+        first_q.reshape(-1)[:n_roads] = observer.H @ self._first_measured
+        signal = self._work.get("lanes", self._true_lanes.shape)
+        state = np.zeros((groups, discrete.n_states, interleaved.LANES))
+        interleaved.run(discrete, self._measured_lanes, state, signal, weights=observer.H,
+                        subtract=self._true_lanes, profile=free, scale=first_q)
+        state = self._filter.steady_state(signal[:, -1, :]).transpose(0, 2, 1).copy()
+        interleaved.run(self._filter, signal, state, signal, reverse=True, squares=squares,
+                        window=(self.window.start, self.window.stop))
         return signal
 
     def evaluate(self, G: float, H: np.ndarray) -> PenaltyResult:
@@ -188,14 +268,20 @@ class TimeDomainPenalty:
             One gain per accelerometer.
         """
         observer = self.observer(G, H)
-        margin = observer.stability_margin
-        if not observer.is_stable:
-            per_road = np.full(self.road_set.n_roads, UNSTABLE_PENALTY)
-            return PenaltyResult(UNSTABLE_PENALTY, per_road, float(np.sqrt(UNSTABLE_PENALTY)),
-                                 False, margin)
         with single_threaded_blas():
-            error = self._error(observer)[:, self.window]
-        per_road = np.einsum("ij,ij->i", error, error) / self.true_power
+            margin = observer.stability_margin
+            if not observer.is_stable:
+                per_road = np.full(self.road_set.n_roads, UNSTABLE_PENALTY)
+                return PenaltyResult(UNSTABLE_PENALTY, per_road,
+                                     float(np.sqrt(UNSTABLE_PENALTY)), False, margin)
+            if self.backend == "compiled":
+                squares = np.empty(self._true_lanes.shape[::2])
+                self._error_lanes(observer, squares)
+                per_road = squares.reshape(-1)[:self.road_set.n_roads] / self.true_power
+            else:
+                error = self._error(observer)[:, self.window]
+                # Row by row: each a contiguous dot product, where einsum strides over all.
+                per_road = np.array([np.dot(row, row) for row in error]) / self.true_power
         # A barely stable observer can still produce an absurd error; cap, never NaN
         # (fmin takes the cap where the error is NaN, and caps inf).
         per_road = np.fmin(per_road, UNSTABLE_PENALTY)

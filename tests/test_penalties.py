@@ -10,20 +10,32 @@ from road_env import (
     Randomisation,
     TimeDomainPenalty,
     draw_road_set,
+    interleaved,
     quarter_car_model,
 )
 from road_env.lti import GRANULE
 
+BACKENDS = [pytest.param("compiled", marks=pytest.mark.skipif(
+    not interleaved.AVAILABLE, reason="road_env._recursion not built")), "numpy"]
 
-def plain_penalty(penalty, g, h):
-    """The definition, computed the slow way: forced_response, then sosfiltfilt."""
+
+def plain_error(penalty, g, h):
+    """hp(recovered) - hp(true) the slow way (forced_response, then sosfiltfilt), and the
+    peak of hp(recovered)."""
     rs = penalty.road_set
     system = penalty.observer(g, h).to_control()
     recovered = np.stack([control.forced_response(system, rs.time, m, squeeze=False).outputs[0]
                           for m in rs.measured])
     hp = penalty.highpass
-    error = hp.zero_phase(recovered, rs.fs) - hp.zero_phase(rs.road, rs.fs)
-    true = hp.zero_phase(rs.road, rs.fs)
+    recovered_hp = hp.zero_phase(recovered, rs.fs)
+    return recovered_hp - hp.zero_phase(rs.road, rs.fs), np.max(np.abs(recovered_hp))
+
+
+def plain_penalty(penalty, g, h):
+    """The definition, computed the slow way: forced_response, then sosfiltfilt."""
+    rs = penalty.road_set
+    error, _ = plain_error(penalty, g, h)
+    true = penalty.highpass.zero_phase(rs.road, rs.fs)
     w = penalty.window
     return np.sum(error[:, w] ** 2, axis=-1) / np.sum(true[:, w] ** 2, axis=-1)
 
@@ -34,10 +46,12 @@ def road_set():
     return draw_road_set(np.random.default_rng(7), 4, duration=12.1, fs=200.0)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize(("g", "h"), [(1.0, [10.0, 0.1]), (2.0, [1.0, 0.01]), (0.5, [0.0, 20.0]),
                                       (3.0, [0.3, 0.0])])
-def test_fast_penalty_equals_the_plain_computation(road_set, g, h):
-    penalty = TimeDomainPenalty(road_set, THESIS_CAR)
+def test_fast_penalty_equals_the_plain_computation(road_set, g, h, backend):
+    penalty = TimeDomainPenalty(road_set, THESIS_CAR, backend=backend)
+    assert penalty.backend == backend
     assert penalty.road_set.n_samples == 2420 - 2420 % GRANULE == 2304
     result = penalty.evaluate(g, h)
     expected = plain_penalty(penalty, g, h)
@@ -48,6 +62,44 @@ def test_fast_penalty_equals_the_plain_computation(road_set, g, h):
     error = penalty.error(g, h)
     np.testing.assert_allclose(np.sum(error[:, penalty.window] ** 2, axis=-1)
                                / penalty.true_power, expected, rtol=1e-9)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize(("sensors", "n_roads", "fs", "gains"),
+                         [("sprung", 11, 100.0, (1.5, [4.0])),
+                          ("unsprung", 3, 1000.0, (0.7, [0.5])),
+                          ("both", 9, 250.0, (0.2, [30.0, 0.3]))])
+def test_error_signal_matches_forced_response(backend, sensors, n_roads, fs, gains):
+    # Road counts that leave the compiled path's last group of eight part empty.
+    rs = draw_road_set(np.random.default_rng(n_roads), n_roads, duration=6.0, fs=fs,
+                       sensors=sensors)
+    penalty = TimeDomainPenalty(rs, THESIS_CAR, backend=backend, transient_s=1.0)
+    expected, peak = plain_error(penalty, *gains)
+    np.testing.assert_allclose(penalty.error(*gains), expected, rtol=0, atol=1e-9 * peak)
+    # The numpy block recursion loses about two digits more on the high-pass when its
+    # poles sit this near z = 1 (0.5 Hz at 1 kHz): 1e-9 relative on a small penalty.
+    rtol = 1e-9 if backend == "compiled" else 1e-8
+    np.testing.assert_allclose(penalty.evaluate(*gains).per_road,
+                               plain_penalty(penalty, *gains), rtol=rtol)
+
+
+@pytest.mark.skipif(not interleaved.AVAILABLE, reason="road_env._recursion not built")
+def test_backends_agree_and_auto_takes_the_compiled_one(road_set):
+    auto = TimeDomainPenalty(road_set, THESIS_CAR)
+    numpy_path = TimeDomainPenalty(road_set, THESIS_CAR, backend="numpy")
+    assert auto.backend == "compiled"
+    for gains in [(1.0, [10.0, 0.1]), (0.05, [900.0, 0.0]), (19.0, [0.01, 5.0])]:
+        np.testing.assert_allclose(auto.evaluate(*gains).per_road,
+                                   numpy_path.evaluate(*gains).per_road, rtol=1e-9)
+
+
+def test_unknown_or_unavailable_backend_is_refused(road_set, monkeypatch):
+    with pytest.raises(ValueError, match="backend must be"):
+        TimeDomainPenalty(road_set, THESIS_CAR, backend="fortran")
+    monkeypatch.setattr(interleaved, "AVAILABLE", False)
+    with pytest.raises(RuntimeError, match="not built"):
+        TimeDomainPenalty(road_set, THESIS_CAR, backend="compiled")
+    assert TimeDomainPenalty(road_set, THESIS_CAR).backend == "numpy"
 
 
 def test_settings_are_used(road_set):
