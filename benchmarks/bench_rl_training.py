@@ -31,11 +31,13 @@ from optimizers.rl import DEFAULT_TIMESTEPS
 
 def train_seconds(windows: int, one_blas_thread: bool) -> float:
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
 
     settings = ProblemSettings(sensors="sprung")
     torch.set_num_threads(1)
     model = PPO("MlpPolicy", make_env(settings), n_steps=256, batch_size=64, seed=0,
                 device="cpu", policy_kwargs={"net_arch": [32, 32]})
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no $TMPDIR/SB3-<time> folder
     started = time.perf_counter()
     if one_blas_thread:
         with threadpool_limits(limits=1):

@@ -203,6 +203,7 @@ class PPOAdaptiveGain(Optimizer):
         """Train on ``settings``' drives and return the exported numpy policy."""
         import torch
         from stable_baselines3 import PPO
+        from stable_baselines3.common.logger import Logger
         from stable_baselines3.common.monitor import Monitor
         from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
         from threadpoolctl import threadpool_limits
@@ -221,6 +222,9 @@ class PPOAdaptiveGain(Optimizer):
                                        "activation_fn": torch.nn.Tanh,
                                        "log_std_init": o["log_std_init"]},
                         seed=training_seed(settings, seed), device="cpu", verbose=0)
+            # A logger that writes nothing: SB3's default makes an empty
+            # $TMPDIR/SB3-<time> folder for every training run.
+            model.set_logger(Logger(folder=None, output_formats=[]))
             model.learn(total_timesteps=o["timesteps"])
         self.model = model
         self.vec_normalize = venv if o["normalize"] else None

@@ -106,6 +106,14 @@ def test_global_generators_and_torch_threads_are_restored(problem):
     assert torch.get_num_threads() == threads
 
 
+def test_training_leaves_no_log_folder_behind(problem, tmp_path, monkeypatch):
+    # stable-baselines3's default logger makes an empty $TMPDIR/SB3-<time> per run.
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    registry.create("rl", timesteps=256, **TINY).optimize(problem, 3, seed=0)
+    assert not list(tmp_path.glob("SB3-*"))
+
+
 def test_a_problem_without_settings_is_refused():
     problem = Problem(GainBounds("both"), log_sphere)
     with pytest.raises(ValueError, match="TrainingObjective"):
