@@ -19,12 +19,15 @@ for every ``H``.
 from __future__ import annotations
 
 from functools import cached_property
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from road_env.lti import FOHSystem
 from road_env.statespace import StateSpaceModel
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["RecoveryObserver"]
 
@@ -83,6 +86,8 @@ class RecoveryObserver:
 
     def to_control(self) -> control.StateSpace:
         """The combined model as a :class:`control.StateSpace` (input ``r``, output ``u``)."""
+        import control  # here, not at module import: it pulls in matplotlib (0.4 s)
+
         return control.ss(*self.matrices)
 
     @cached_property

@@ -10,12 +10,14 @@ not zero: the tyre feeds the road straight into the unsprung acceleration.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import TYPE_CHECKING, Literal, get_args
 
-import control
 import numpy as np
 
 from road_env.vehicle import QuarterCar
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["SENSOR_SETS", "SensorSet", "StateSpaceModel", "quarter_car_model", "sensor_names"]
 
@@ -70,6 +72,8 @@ class StateSpaceModel:
 
     def to_control(self) -> control.StateSpace:
         """The same model as a :class:`control.StateSpace`."""
+        import control  # here, not at module import: it pulls in matplotlib (0.4 s)
+
         return control.ss(self.A, self.B, self.C, self.D)
 
 
