@@ -162,7 +162,6 @@ class TimeDomainPenalty:
         # measured against long-double sosfilt).
         measured = np.ascontiguousarray(road_set.measured.transpose(1, 0, 2))
         self._first_measured = np.ascontiguousarray(measured[:, :, 0])  # (sensors, roads)
-        true_start = self._filter.steady_state(road[:, 0])  # (roads, filter states)
         if self.backend == "compiled":
             # Interleaved, eight roads a group, as the compiled recursion reads them, and
             # filtered by it (the measurements to 2e-14 of the peak, sosfilt to 2e-13).
@@ -172,6 +171,7 @@ class TimeDomainPenalty:
                 interleaved.run(self._filter, sensor, state, sensor)
             self._measured_lanes = np.ascontiguousarray(np.stack(lanes, axis=2))
             self._true_lanes = interleaved.interleave(road)
+            true_start = self._filter.steady_state(road[:, 0])  # (roads, filter states)
             interleaved.run(self._filter, self._true_lanes,
                             interleaved.interleave_states(true_start), self._true_lanes)
         else:
