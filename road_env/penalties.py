@@ -207,28 +207,49 @@ class TimeDomainPenalty:
         shape = self.road_set.road.shape
         # All the small set-up first, the passes over the roads after: one pass evicts
         # the caches that small products live on (each then costs several times more).
-        observer_system = observer.simulator(self.road_set.fs)
-        discrete = observer_system.discrete
+        discrete, free, first_q = self._start_correction(observer)
         kernel = discrete.kernel
         kernel.matrices(reverse=False)
-        # hp_forward(recovered) = observer(hp_forward(q)) from rest, plus the forward-
-        # filtered free response of the observer's start: xi[0] = -Bd1 q[0] on every road
-        # (q = H r), a multiple of one sequence g = hp_forward(C A^k Bd1).
-        chain = discrete.then(self._filter)
-        start = np.concatenate([observer_system.bd1, np.zeros(self._filter.n_states)])
-        free = free_response(chain, start, shape[1], self._work)
-        first_q = observer.H @ self._first_measured
         signal = self._work.get("signal", shape)
         np.matmul(observer.H, self._measured_forward.reshape(len(observer.H), -1),
                   out=signal.reshape(-1))
         kernel.run_rows(signal, np.zeros((shape[0], discrete.n_states)), self._work,
                         destroy_input=True)
         scipy.linalg.blas.dger(-1.0, free, first_q, a=signal.T, overwrite_a=True)
+        # The backward pass, by linearity on the difference of the two forward passes, from
+        # the steady state of its first sample (the last in time).
         signal -= self._true_forward
         state = self._filter.steady_state(signal[:, -1])
         self._filter.kernel.run_rows(signal, state, self._work, reverse=True,
                                      destroy_input=True)
         return signal
+
+    def _start_correction(self, observer: RecoveryObserver
+                          ) -> tuple[DiscreteSystem, np.ndarray, np.ndarray]:
+        """The observer's discrete system and what its start adds to the forward pass.
+
+        ``hp_forward(recovered) = observer(hp_forward(q))`` from rest, plus the forward-
+        filtered free response of the observer's start: ``xi[0] = -Bd1 q[0]`` on every road
+        (``q = H r``), a multiple ``q[0]`` of one sequence ``g = hp_forward(C A^k Bd1)``
+        (``forced_response`` starts from the physical state 0, the recursion runs on
+        ``xi = x - Bd1 q``). The recovered road itself starts at exactly 0, so its forward
+        high-pass starts from the zero state.
+
+        Returns
+        -------
+        discrete : DiscreteSystem
+            The observer at the road set's sample rate.
+        g : numpy.ndarray
+            ``(n_samples,)``, the sequence subtracted, in this penalty's workspace.
+        first_q : numpy.ndarray
+            ``(n_roads,)``: ``q[0]`` of each road, its multiple.
+        """
+        observer_system = observer.simulator(self.road_set.fs)
+        discrete = observer_system.discrete
+        chain = discrete.then(self._filter)
+        start = np.concatenate([observer_system.bd1, np.zeros(self._filter.n_states)])
+        g = free_response(chain, start, self.road_set.n_samples, self._work)
+        return discrete, g, observer.H @ self._first_measured
 
     def _error_lanes(self, observer: RecoveryObserver, squares: np.ndarray | None = None
                      ) -> np.ndarray:
@@ -239,19 +260,14 @@ class TimeDomainPenalty:
         the high-pass backward, summing the squares over :attr:`window` into ``squares``
         ``(n_groups, LANES)`` if given. Overwritten by the next call.
         """
-        n_roads, n_samples = self.road_set.road.shape
-        observer_system = observer.simulator(self.road_set.fs)
-        discrete = observer_system.discrete
-        chain = discrete.then(self._filter)
-        start = np.concatenate([observer_system.bd1, np.zeros(self._filter.n_states)])
-        free = free_response(chain, start, n_samples, self._work)
+        discrete, free, first_q = self._start_correction(observer)
         groups = self._true_lanes.shape[0]
-        first_q = np.zeros((groups, interleaved.LANES))
-        first_q.reshape(-1)[:n_roads] = observer.H @ self._first_measured
+        scale = np.zeros((groups, interleaved.LANES))  # first_q, the padding roads 0
+        scale.reshape(-1)[:first_q.size] = first_q
         signal = self._work.get("lanes", self._true_lanes.shape)
         state = np.zeros((groups, discrete.n_states, interleaved.LANES))
         interleaved.run(discrete, self._measured_lanes, state, signal, weights=observer.H,
-                        subtract=self._true_lanes, profile=free, scale=first_q)
+                        subtract=self._true_lanes, profile=free, scale=scale)
         state = self._filter.steady_state(signal[:, -1, :]).transpose(0, 2, 1).copy()
         interleaved.run(self._filter, signal, state, signal, reverse=True, squares=squares,
                         window=(self.window.start, self.window.stop))
@@ -275,7 +291,7 @@ class TimeDomainPenalty:
                 return PenaltyResult(UNSTABLE_PENALTY, per_road,
                                      float(np.sqrt(UNSTABLE_PENALTY)), False, margin)
             if self.backend == "compiled":
-                squares = np.empty(self._true_lanes.shape[::2])
+                squares = np.empty((self._true_lanes.shape[0], interleaved.LANES))
                 self._error_lanes(observer, squares)
                 per_road = squares.reshape(-1)[:self.road_set.n_roads] / self.true_power
             else:
