@@ -85,8 +85,10 @@ class TimeDomainPenalty:
     exponential, one forward recursion of the observer over all roads and one backward
     recursion of the high-pass on the error, in buffers kept from call to call: compiled
     (:mod:`road_env.interleaved`) where the extension was built, else numpy block
-    recursions (:mod:`road_env.lti`). Both agree with ``control.forced_response`` to
-    about 1e-13 of the peak.
+    recursions (:mod:`road_env.lti`). Against ``control.forced_response`` and
+    ``sosfiltfilt``, the error signal agrees to about 1e-12 of the peak (compiled) and
+    1e-11 (numpy: the block recursion loses digits on the high-pass, whose poles sit
+    near z = 1); ``benchmarks/bench_penalty.py`` measures both.
 
     Parameters
     ----------
