@@ -17,6 +17,8 @@ it was, and callers fall back to the numpy block recursion when it was not.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from road_env.lti import DiscreteSystem
@@ -35,6 +37,7 @@ __all__ = [
     "interleave_states",
     "n_groups",
     "run",
+    "simulate",
 ]
 
 #: Signals per group: one 512-bit vector of float64 (two 256-bit ones).
@@ -72,11 +75,10 @@ def interleave(signals: np.ndarray) -> np.ndarray:
         raise ValueError(f"signals must be (n_rows, n_samples) or (n_inputs, n_rows, "
                          f"n_samples), got shape {signals.shape}")
     n_inputs, n_rows, n_samples = signals.shape
-    groups = n_groups(n_rows)
-    out = np.zeros((groups * LANES, n_samples, n_inputs))
-    out[:n_rows] = signals.transpose(1, 2, 0)
-    out = np.ascontiguousarray(out.reshape(groups, LANES, n_samples, n_inputs)
-                               .transpose(0, 2, 3, 1))
+    out = np.zeros((n_groups(n_rows), n_samples, n_inputs, LANES))
+    for row in range(n_rows):  # one strided copy a signal: no pass over the padding
+        group, lane = divmod(row, LANES)
+        out[group, :, :, lane] = signals[:, row, :].T
     return out[:, :, 0] if single else out
 
 
@@ -159,3 +161,39 @@ def run(system: DiscreteSystem, u: np.ndarray, state: np.ndarray, y: np.ndarray,
                    np.ascontiguousarray(system.C[0]), float(system.D[0]), w, state, u, y,
                    n_samples, bool(reverse), subtract=subtract, profile=profile, scale=scale,
                    squares=squares, start=start, stop=stop)
+
+
+def simulate(system: DiscreteSystem, u: np.ndarray, x0: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`DiscreteSystem.simulate` by the compiled recursion: any layout in and out.
+
+    Parameters
+    ----------
+    system : DiscreteSystem
+        Single output, at most :data:`MAX_STATES` states.
+    u : numpy.ndarray
+        Input samples ``(..., n_samples)``.
+    x0 : numpy.ndarray, optional
+        Initial state ``(..., n_states)``, broadcast against the leading axes of ``u``;
+        zero by default.
+
+    Returns
+    -------
+    y : numpy.ndarray
+        ``(..., 1, n_samples)``.
+    x_next : numpy.ndarray
+        ``(..., n_states)``, the state after the last sample.
+    """
+    u = np.asarray(u, dtype=float)
+    lead, n_samples = u.shape[:-1], u.shape[-1]
+    n = system.n_states
+    rows = u.reshape(math.prod(lead), n_samples)
+    states = np.zeros((rows.shape[0], n))
+    if x0 is not None:
+        states += np.broadcast_to(np.asarray(x0, dtype=float), (*lead, n)).reshape(-1, n)
+    lanes = interleave(rows)
+    state = interleave_states(states)
+    run(system, lanes, state, lanes)
+    y = deinterleave(lanes, rows.shape[0]).reshape(*lead, 1, n_samples)
+    end = state.transpose(0, 2, 1).reshape(-1, n)[:rows.shape[0]].reshape(*lead, n)
+    return y, end

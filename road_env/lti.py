@@ -31,6 +31,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from typing import Literal
 
 import numpy as np
 import scipy.linalg
@@ -236,7 +237,8 @@ class DiscreteSystem:
         """The precomputed matrices of the block recursion (built on first use)."""
         return BlockKernel(self, BLOCK)
 
-    def simulate(self, u: np.ndarray, x0: np.ndarray | None = None
+    def simulate(self, u: np.ndarray, x0: np.ndarray | None = None,
+                 method: Literal["auto", "compiled", "blocks"] = "auto"
                  ) -> tuple[np.ndarray, np.ndarray]:
         """Response to ``u`` along its last axis.
 
@@ -247,6 +249,13 @@ class DiscreteSystem:
         x0 : numpy.ndarray, optional
             Initial state ``(..., n_states)`` (broadcast against the leading axes of
             ``u``); zero by default.
+        method : {"auto", "compiled", "blocks"}
+            ``"compiled"``: the sample-by-sample recursion in C (:mod:`road_env.interleaved`;
+            one output, at most 12 states), more accurate for poles near z = 1 and
+            faster on several signals at once or short ones; ``"blocks"``: the block
+            recursion of this module (any system, numpy only; the faster on one long
+            signal, whose steps the compiled recursion cannot spread over its eight
+            lanes); ``"auto"``: compiled where it applies, was built and is the faster.
 
         Returns
         -------
@@ -256,6 +265,23 @@ class DiscreteSystem:
             State after the last sample, ``(..., n_states)``: pass it as ``x0`` of the next
             chunk to continue.
         """
+        from road_env import interleaved  # it imports this module
+
+        if method not in ("auto", "compiled", "blocks"):
+            raise ValueError(f"method must be 'auto', 'compiled' or 'blocks', got {method!r}")
+        fits = self.n_outputs == 1 and self.n_states <= interleaved.MAX_STATES
+        if method == "compiled" and not (fits and interleaved.AVAILABLE):
+            raise ValueError("method='compiled' needs one output, at most "
+                             f"{interleaved.MAX_STATES} states and the built extension "
+                             f"(outputs {self.n_outputs}, states {self.n_states}, built "
+                             f"{interleaved.AVAILABLE})")
+        u = np.asarray(u, dtype=float)
+        # Measured: compiled 9 ns a step for up to 8 signals, blocks 6 ns a sample and
+        # signal plus a set-up that the compiled path saves on short signals.
+        several_or_short = math.prod(u.shape[:-1]) > 1 or u.shape[-1] <= 4096
+        if method == "compiled" or (method == "auto" and fits and interleaved.AVAILABLE
+                                    and several_or_short):
+            return interleaved.simulate(self, u, x0)
         with single_threaded_blas():
             return self.kernel.run(u, x0)
 
@@ -571,7 +597,8 @@ class FOHSystem:
         """The physical state ``x[k] = xi[k] + Bd1 u[k]`` at a sample whose input is ``u``."""
         return np.asarray(xi, dtype=float) + np.asarray(u, dtype=float)[..., None] * self.bd1
 
-    def simulate(self, u: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+    def simulate(self, u: np.ndarray, x0: np.ndarray | None = None,
+                 method: Literal["auto", "compiled", "blocks"] = "auto") -> np.ndarray:
         """Outputs ``(..., p, n_samples)`` for inputs ``u`` ``(..., n_samples)``.
 
         Parameters
@@ -580,6 +607,8 @@ class FOHSystem:
             Input samples along the last axis.
         x0 : numpy.ndarray, optional
             Initial physical state ``(..., n)``; zero (at rest) by default.
+        method : {"auto", "compiled", "blocks"}
+            The recursion, as in :meth:`DiscreteSystem.simulate`.
         """
         u = np.asarray(u, dtype=float)
-        return self.discrete.simulate(u, self.shifted_state(x0, u[..., 0]))[0]
+        return self.discrete.simulate(u, self.shifted_state(x0, u[..., 0]), method)[0]

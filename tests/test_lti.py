@@ -7,6 +7,7 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from road_env import interleaved
 from road_env.lti import BLOCK, DiscreteSystem, FOHSystem, foh_discretise, free_response
 
 
@@ -16,9 +17,15 @@ def random_stable_system(rng, n, p):
     return a, rng.standard_normal(n), rng.standard_normal((p, n)), rng.standard_normal(p)
 
 
+#: Both recursions: "auto" is the compiled one for single-output systems where it was built.
+METHODS = [pytest.param("auto", marks=pytest.mark.skipif(
+    not interleaved.AVAILABLE, reason="road_env._recursion not built")), "blocks"]
+
+
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("n_samples", [2, 3, BLOCK - 1, BLOCK, BLOCK + 1, 1000, 4321])
-def test_foh_system_matches_forced_response(seed, n_samples):
+def test_foh_system_matches_forced_response(seed, n_samples, method):
     rng = np.random.default_rng(seed)
     n, p = 1 + seed, 1 + seed % 3
     a, b, c, d = random_stable_system(rng, n, p)
@@ -28,7 +35,7 @@ def test_foh_system_matches_forced_response(seed, n_samples):
     x0 = rng.standard_normal(n)
     reference = control.forced_response(control.ss(a, b[:, None], c, d[:, None]), t, u,
                                         X0=x0, squeeze=False).outputs
-    ours = FOHSystem(a, b, c, d, dt).simulate(u, x0=x0)
+    ours = FOHSystem(a, b, c, d, dt).simulate(u, x0=x0, method=method)
     assert ours.shape == (p, n_samples)
     assert np.max(np.abs(ours - reference)) <= 1e-9 * np.max(np.abs(reference))
 
@@ -67,18 +74,19 @@ def test_batch_of_signals_equals_one_at_a_time():
             np.testing.assert_allclose(batch[i, j], sim.simulate(u[i, j]), rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("method", METHODS)
 @settings(max_examples=40, deadline=None)
 @given(cuts=st.lists(st.integers(min_value=0, max_value=700), max_size=8))
-def test_chunked_simulation_equals_one_pass(cuts):
+def test_chunked_simulation_equals_one_pass(cuts, method):
     rng = np.random.default_rng(1)
     a, b, c, d = random_stable_system(rng, 5, 1)
     system = DiscreteSystem(*[np.asarray(m) for m in foh_like(a, b, c, d)])
     u = rng.standard_normal(700)
-    whole, end = system.simulate(u)
+    whole, end = system.simulate(u, method=method)
     edges = sorted({0, 700, *cuts})
     state, pieces = None, []
     for lo, hi in itertools.pairwise(edges):
-        y, state = system.simulate(u[lo:hi], state)
+        y, state = system.simulate(u[lo:hi], state, method=method)
         pieces.append(y)
     np.testing.assert_allclose(np.concatenate(pieces, axis=-1), whole, rtol=0, atol=1e-12)
     np.testing.assert_allclose(state, end, rtol=0, atol=1e-12)
@@ -165,3 +173,24 @@ def test_switching_systems_between_chunks_through_the_physical_state():
                                         squeeze=False).outputs
     np.testing.assert_allclose(y2, reference, rtol=1e-9, atol=1e-12)
     assert y1.shape == (1, 150)
+
+
+def test_simulate_method_choice_and_refusals():
+    rng = np.random.default_rng(11)
+    a, b, c, d = foh_like(*random_stable_system(rng, 3, 1))
+    system = DiscreteSystem(a, b, c, d)
+    u = rng.standard_normal((2, 3, 100))
+    x0 = rng.standard_normal((3, 3))  # broadcast over the leading axis
+    blocks = system.simulate(u, x0, method="blocks")
+    if interleaved.AVAILABLE:
+        compiled = system.simulate(u, x0, method="compiled")
+        for ours, theirs in zip(compiled, blocks, strict=True):
+            assert ours.shape == theirs.shape
+            np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12)
+        empty, end = system.simulate(np.zeros((2, 0)), method="compiled")
+        assert empty.shape == (2, 1, 0) and end.shape == (2, 3)
+    with pytest.raises(ValueError, match="method must be"):
+        system.simulate(u, method="fortran")
+    two_outputs = DiscreteSystem(a, b, np.vstack([c, c]), np.concatenate([d, d]))
+    with pytest.raises(ValueError, match="one output"):
+        two_outputs.simulate(u, method="compiled")
