@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from road_env.lti import DiscreteSystem
+from road_env.lti import DiscreteSystem, initial_states
 
 try:
     from road_env import _recursion
@@ -33,6 +33,7 @@ __all__ = [
     "LANES",
     "MAX_STATES",
     "deinterleave",
+    "deinterleave_states",
     "interleave",
     "interleave_states",
     "n_groups",
@@ -92,6 +93,14 @@ def interleave_states(states: np.ndarray) -> np.ndarray:
     padded = np.zeros((n_groups(n_rows) * LANES, n_states))
     padded[:n_rows] = states
     return np.ascontiguousarray(padded.reshape(-1, LANES, n_states).transpose(0, 2, 1))
+
+
+def deinterleave_states(states: np.ndarray, n_rows: int) -> np.ndarray:
+    """``(n_groups, n_states, LANES)`` back to ``(n_rows, n_states)`` (a new array)."""
+    groups, n_states, width = states.shape
+    if width != LANES or n_rows > groups * LANES:
+        raise ValueError(f"states of shape {states.shape} do not hold {n_rows} signals")
+    return np.ascontiguousarray(states.transpose(0, 2, 1).reshape(-1, n_states)[:n_rows])
 
 
 def deinterleave(lanes: np.ndarray, n_rows: int) -> np.ndarray:
@@ -188,12 +197,8 @@ def simulate(system: DiscreteSystem, u: np.ndarray, x0: np.ndarray | None = None
     lead, n_samples = u.shape[:-1], u.shape[-1]
     n = system.n_states
     rows = u.reshape(math.prod(lead), n_samples)
-    states = np.zeros((rows.shape[0], n))
-    if x0 is not None:
-        states += np.broadcast_to(np.asarray(x0, dtype=float), (*lead, n)).reshape(-1, n)
     lanes = interleave(rows)
-    state = interleave_states(states)
+    state = interleave_states(initial_states(x0, lead, n))
     run(system, lanes, state, lanes)
     y = deinterleave(lanes, rows.shape[0]).reshape(*lead, 1, n_samples)
-    end = state.transpose(0, 2, 1).reshape(-1, n)[:rows.shape[0]].reshape(*lead, n)
-    return y, end
+    return y, deinterleave_states(state, rows.shape[0]).reshape(*lead, n)

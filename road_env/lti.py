@@ -49,6 +49,7 @@ __all__ = [
     "Workspace",
     "foh_discretise",
     "free_response",
+    "initial_states",
     "single_threaded_blas",
 ]
 
@@ -457,10 +458,7 @@ class BlockKernel:
         n, p, block = self.n, self.p, self.L
         rows = u.reshape(-1, n_samples)
         n_rows = rows.shape[0]
-        state = np.zeros((n_rows, n))
-        if x0 is not None:
-            state = state + np.broadcast_to(np.asarray(x0, dtype=float),
-                                            (*lead, n)).reshape(n_rows, n)
+        state = initial_states(x0, lead, n)
         if n_samples == 0:
             return np.empty((*lead, p, 0)), state.reshape(*lead, n)
         padded_length = -(-n_samples // self.granule) * self.granule
@@ -479,6 +477,19 @@ class BlockKernel:
     def gather_for(self, rest: int) -> np.ndarray:
         """``(rest, n)``: input sample ``i`` of a ``rest``-sample stretch to the state after it."""
         return self.matrices(False)["gather"][self.L - rest:]
+
+
+def initial_states(x0: np.ndarray | None, lead: tuple[int, ...], n_states: int
+                   ) -> np.ndarray:
+    """``x0`` broadcast over signals of leading shape ``lead``, one row a signal.
+
+    Returns ``(prod(lead), n_states)``, a new array; zeros where ``x0`` is None.
+    """
+    states = np.zeros((math.prod(lead), n_states))
+    if x0 is not None:
+        states += np.broadcast_to(np.asarray(x0, dtype=float),
+                                  (*lead, n_states)).reshape(-1, n_states)
+    return states
 
 
 def free_response(system: DiscreteSystem, x0: np.ndarray, n_samples: int,

@@ -8,7 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from road_env import interleaved
-from road_env.interleaved import LANES, MAX_STATES, deinterleave, interleave, interleave_states
+from road_env.interleaved import (
+    LANES,
+    MAX_STATES,
+    deinterleave,
+    deinterleave_states,
+    interleave,
+    interleave_states,
+)
 from road_env.lti import DiscreteSystem
 
 compiled = pytest.mark.skipif(not interleaved.AVAILABLE, reason="road_env._recursion not built")
@@ -33,10 +40,6 @@ def explicit_loop(system, q, x0, reverse=False):
             x = system.A @ x + system.B * q[row, k]
         end[row] = x
     return y, end
-
-
-def deinterleave_states(states, n_rows):
-    return states.transpose(0, 2, 1).reshape(-1, states.shape[1])[:n_rows]
 
 
 def test_the_extension_is_built_where_a_compiler_is():
@@ -75,6 +78,8 @@ def test_interleave_refuses_bad_shapes():
         interleave(np.zeros(5))
     with pytest.raises(ValueError, match="do not hold"):
         deinterleave(np.zeros((1, 4, LANES)), 9)
+    with pytest.raises(ValueError, match="do not hold"):
+        deinterleave_states(np.zeros((1, 3, LANES)), 9)
 
 
 @compiled
