@@ -282,7 +282,7 @@ class Optimizer(abc.ABC):
     ...         problem.evaluate_unit(np.zeros((1, problem.dimension)))
     >>> problem = Problem(GainBounds("sprung"), lambda g: np.log(g).sum(axis=1) ** 2)
     >>> Centre().optimize(problem, budget=1, seed=0).gains.round(3)
-    array([1.   , 3.162])
+    array([10.   , 31.623])
     """
 
     #: The registered name (set by the registry).

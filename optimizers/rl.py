@@ -19,14 +19,14 @@ budgets are separate and both are reported:
   problem's duration drawn from the problem's car, sensors, randomisation, sample rate and
   gain bounds (:func:`optimizers.adaptive.make_env`); sized so that the default comparison,
   every optimiser included, stays within 3 minutes on 2 cores.
-* Of the static budget of penalty evaluations, only ``typical_drives + 1`` are used: after
+* Of the static budget of penalty evaluations, ``typical_drives + 1`` go first: after
   training, the deterministic policy drives ``typical_drives`` training drives; the median
   gains (in the unit box) of each drive, and of all windows together, are the policy's
   *typical gains*, evaluated on the training objective like any optimiser's candidates.
-  The best of them is :attr:`Result.gains` (the static gains that go beside the policy in
-  a gain file, and the runtime's starting gains); :attr:`Result.penalty` and the history
-  are those evaluations', so they are honest training penalties of static gains. The
-  unused budget is not spent (``Result.evaluations`` says how many were).
+  With ``polish`` (default) the rest of the budget goes to a Nelder-Mead from the best of
+  them; the best point found is :attr:`Result.gains` (the static gains that go beside the
+  policy in a gain file, and the runtime's starting gains); :attr:`Result.penalty` and the
+  history are those evaluations', so they are honest training penalties of static gains.
 
 Determinism
 -----------
@@ -39,6 +39,7 @@ disturbed. The same seed gives the same policy.
 
 from __future__ import annotations
 
+import contextlib
 import random
 from collections.abc import Sequence
 from typing import Any
@@ -46,7 +47,8 @@ from typing import Any
 import numpy as np
 
 from optimizers.adaptive import make_env, policy_callable, training_seed
-from optimizers.base import Optimizer, Problem
+from optimizers.base import BudgetExhausted, Optimizer, Problem
+from optimizers.nelder_mead import nelder_mead
 from optimizers.problem import TrainingObjective
 from optimizers.registry import registry
 from road_env.policy import DenseLayer, MLPPolicy
@@ -162,6 +164,9 @@ class PPOAdaptiveGain(Optimizer):
         docstring); ``typical_drives + 1`` penalty evaluations.
     episode_s : float, optional
         Seconds per training drive; the problem's duration by default.
+    polish : bool
+        Spend the rest of the budget on a Nelder-Mead from the best typical gains, so the
+        policy's static gains (its gain file's base gains) are tuned like any optimiser's.
     """
 
     trains_policy = True
@@ -171,12 +176,13 @@ class PPOAdaptiveGain(Optimizer):
                  gamma: float = 0.5, gae_lambda: float = 0.5, ent_coef: float = 0.0,
                  net_arch: Sequence[int] = (32, 32), log_std_init: float = -1.0,
                  normalize: bool = True, typical_drives: int = 4,
-                 episode_s: float | None = None) -> None:
+                 episode_s: float | None = None, polish: bool = True) -> None:
         super().__init__(timesteps=timesteps, n_steps=n_steps, batch_size=batch_size,
                          n_epochs=n_epochs, learning_rate=learning_rate, gamma=gamma,
                          gae_lambda=gae_lambda, ent_coef=ent_coef, net_arch=tuple(net_arch),
                          log_std_init=log_std_init, normalize=normalize,
-                         typical_drives=typical_drives, episode_s=episode_s)
+                         typical_drives=typical_drives, episode_s=episode_s,
+                         polish=bool(polish))
         for name in ("timesteps", "n_steps", "batch_size", "n_epochs", "typical_drives"):
             _positive_int(name, self.options[name])
         if not all(isinstance(w, (int, np.integer)) and w > 0 for w in net_arch):
@@ -250,6 +256,11 @@ class PPOAdaptiveGain(Optimizer):
         policy = self.train(settings, seed)
         candidates = self.typical_gains(policy, settings, seed)
         problem.evaluate_unit(candidates[:problem.remaining])
+        if self.options["polish"] and problem.remaining > 0:
+            # The static gains beside the policy (its base gains) deserve the same search
+            # as any optimiser's: a Nelder-Mead from the best typical gains.
+            with contextlib.suppress(BudgetExhausted):
+                nelder_mead(problem, problem.best_unit, step=0.1, xatol=1e-3, fatol=1e-7)
         return policy
 
     def info(self, problem: Problem) -> dict:

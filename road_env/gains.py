@@ -16,10 +16,15 @@ from road_env.statespace import SENSOR_SETS, SensorSet, sensor_names
 
 __all__ = ["DEFAULT_G_RANGE", "DEFAULT_H_RANGE", "GainBounds"]
 
-#: Forgetting rate G in 1/s: a 20 s to a 0.05 s time constant.
-DEFAULT_G_RANGE = (0.05, 20.0)
-#: Gain per accelerometer, s (road metres per m/s^2 of error, per second).
-DEFAULT_H_RANGE = (0.01, 1000.0)
+#: Forgetting rate G in 1/s: a 100 s to a 0.1 ms time constant. Wide on purpose: the best
+#: static gains of the body-sensor problem lie near G = 300 (per road class and speed from
+#: below 1 to above 700), far outside the old (0.05, 20) box, which chose them instead of
+#: the penalty (measured: issue 11; ``tests/test_bounds.py`` checks the default problems).
+DEFAULT_G_RANGE = (0.01, 1e4)
+#: Gain per accelerometer, s (road metres per m/s^2 of error, per second). With both
+#: accelerometers the penalty flattens above H_unsprung ~ 1e4 (the tyre-force inversion
+#: limit), so the upper bound is where it no longer matters, not where it binds.
+DEFAULT_H_RANGE = (0.01, 1e5)
 
 
 @dataclass(frozen=True)
@@ -39,7 +44,7 @@ class GainBounds:
     --------
     >>> bounds = GainBounds("both")
     >>> bounds.to_physical([0.0, 0.0, 0.0]).round(3)
-    array([1.   , 3.162, 3.162])
+    array([10.   , 31.623, 31.623])
     """
 
     sensors: SensorSet = "both"
@@ -91,7 +96,9 @@ class GainBounds:
         """
         unit = np.clip(self._check(unit, "action"), -1.0, 1.0)
         log_low, log_high = np.log(self.lower), np.log(self.upper)
-        return np.exp(log_low + 0.5 * (unit + 1.0) * (log_high - log_low))
+        # The clip: exp(log(bound)) may round a hair outside the bound it came from.
+        return np.clip(np.exp(log_low + 0.5 * (unit + 1.0) * (log_high - log_low)),
+                       self.lower, self.upper)
 
     def to_unit(self, gains: np.ndarray) -> np.ndarray:
         """Map physical gains ``[G, H...]`` (clipped into the bounds) to ``[-1, 1]^d``."""

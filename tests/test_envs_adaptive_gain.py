@@ -152,7 +152,7 @@ def test_pickled_env_mid_drive_steps_the_same():
 
 
 def test_unstable_gains_end_the_drive_at_the_cost_of_every_window_left():
-    env = make(h_range=(1e-3, 1e7), initial_gains=[1.0, 1.0, 1.0])
+    env = make(g_range=(0.05, 20.0), h_range=(1e-3, 1e7), initial_gains=[1.0, 1.0, 1.0])
     env.reset(seed=0)
     env.step(np.zeros(3, dtype=np.float32))
     obs, reward, terminated, truncated, info = env.step(np.array([0.0, -1.0, 1.0]))
@@ -206,7 +206,7 @@ def test_render_is_an_rgb_uint8_image():
     (dict(segment_s=(3.0, 1.0)), "segment_s"),
     (dict(transition_s=-1.0), "transition_s"),
     (dict(initial_gains=[1.0, 2.0]), "initial_gains"),
-    (dict(initial_gains=[100.0, 1.0, 1.0]), "inside the bounds"),
+    (dict(initial_gains=[1e5, 1.0, 1.0]), "inside the bounds"),
     (dict(speed_range=(0.0, 10.0)), "speed_range"),
     (dict(sensors="none"), "sensors"),
     (dict(plant="rigid"), "unknown plant"),

@@ -107,8 +107,9 @@ def test_reward_is_the_core_penalty_and_info_carries_its_parts():
 
 def test_action_and_gains_convert_both_ways_on_a_log_scale():
     env = make()
-    np.testing.assert_allclose(env.action_to_gains([-1, -1, 1]), [0.05, 0.01, 1000.0])
-    np.testing.assert_allclose(env.action_to_gains([0, 0, 0]), [1.0, np.sqrt(10), np.sqrt(10)])
+    np.testing.assert_allclose(env.action_to_gains([-1, -1, 1]), [0.01, 0.01, 1e5])
+    np.testing.assert_allclose(env.action_to_gains([0, 0, 0]),
+                               [10.0, np.sqrt(1e3), np.sqrt(1e3)])
     np.testing.assert_allclose(env.action_to_gains(env.gains_to_action(GAINS)), GAINS,
                                rtol=1e-5)
     assert env.gains_to_action(GAINS[0]).dtype == np.float32
@@ -119,7 +120,7 @@ def test_out_of_range_actions_clip_and_say_so():
     env.reset(seed=0)
     _, clipped_reward, _, _, info = env.step(np.array([3.0, -7.0, 1.5]))
     assert info["action_clipped"] is True
-    np.testing.assert_allclose(info["gains"], [20.0, 0.01, 1000.0])
+    np.testing.assert_allclose(info["gains"], [1e4, 0.01, 1e5])
     env.reset(seed=0)
     _, edge_reward, _, _, info = env.step(np.array([1.0, -1.0, 1.0]))
     assert clipped_reward == edge_reward and info["action_clipped"] is False
@@ -141,13 +142,13 @@ def test_bad_actions_are_clear_value_errors(action, message):
 
 
 def test_unstable_gains_score_the_finite_unstable_penalty():
-    env = make(h_range=(1e-3, 1e7))
+    env = make(g_range=(0.05, 20.0), h_range=(1e-3, 1e7))
     env.reset(seed=0)
     _, reward, _, _, info = env.step(np.array([0.0, -1.0, 1.0]))  # G=1, H=[1e-3, 1e7]
     assert info["unstable"] is True and info["stability_margin"] < 0
     assert reward == -road_env.UNSTABLE_PENALTY
-    image = GainSelectionEnv(**(SMALL_GAIN_SELECTION | dict(h_range=(1e-3, 1e7),
-                                                             render_mode="rgb_array")))
+    image = GainSelectionEnv(**(SMALL_GAIN_SELECTION | dict(
+        g_range=(0.05, 20.0), h_range=(1e-3, 1e7), render_mode="rgb_array")))
     image.reset(seed=0)
     image.step(np.array([0.0, -1.0, 1.0]))
     assert image.render().shape[2] == 3

@@ -17,9 +17,12 @@ def test_round_trip_and_log_scale():
 
 def test_clipping_and_errors():
     bounds = GainBounds("sprung")
-    np.testing.assert_allclose(bounds.to_physical([5.0, -7.0]), [20.0, 0.01])
+    np.testing.assert_allclose(bounds.to_physical([5.0, -7.0]), [1e4, 0.01])
     np.testing.assert_allclose(bounds.to_unit([1e6, 1e-9]), [1.0, -1.0])
-    assert bounds.contains([1.0, 1.0]) and not bounds.contains([100.0, 1.0])
+    assert bounds.contains([1.0, 1.0]) and not bounds.contains([1e5, 1.0])
+    # The corners map exactly onto the bounds (no rounding a hair outside).
+    assert bounds.contains(bounds.to_physical([1.0, 1.0]))
+    assert bounds.contains(bounds.to_physical([-1.0, -1.0]))
     with pytest.raises(ValueError, match="2 entries"):
         bounds.to_physical([0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="finite"):

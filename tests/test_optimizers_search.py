@@ -39,7 +39,7 @@ def test_beats_random_search_median(problem, random_median, name):
 @pytest.mark.parametrize("name", SEARCHERS)
 def test_finds_a_known_optimum(name):
     """On a smooth bowl with its minimum inside the box, every method gets close to it."""
-    problem = Problem(GainBounds("both"), log_sphere)
+    problem = Problem(GainBounds("both", (0.05, 20.0), (0.01, 1000.0)), log_sphere)
     result = registry.create(name).optimize(problem, 400, seed=3)
     # The box spans 6 (G) and 11.5 (H) nepers: 400 random points land about one neper from
     # the optimum, a typical point five; the others must get within 5 % of the optimum.

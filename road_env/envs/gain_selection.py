@@ -159,8 +159,8 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
 
     | Num | Action | Physical range (default) |
     |-----|--------|--------------------------|
-    | 0   | ``G``, forgetting rate of the road state | 0.05 - 20 1/s |
-    | 1.. | ``H`` of each accelerometer (sprung, then unsprung) | 0.01 - 1000 |
+    | 0   | ``G``, forgetting rate of the road state | 0.01 - 1e4 1/s |
+    | 1.. | ``H`` of each accelerometer (sprung, then unsprung) | 0.01 - 1e5 |
 
     Out-of-range actions are clipped to ``[-1, 1]`` (``info["action_clipped"]`` says so);
     NaN, infinite or wrong-shape actions raise ``ValueError``. ``action_to_gains`` and
@@ -211,7 +211,7 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
       ``use_phase`` (True) of the frequency-domain one; ``transient_s`` (2) and ``tail_s``
       (0.5) of the time-domain one.
     - ``highpass_cutoff_hz`` (0.5), ``highpass_order`` (4): the Butterworth high-pass.
-    - ``g_range`` (``(0.05, 20)``), ``h_range`` (``(0.01, 1000)``): the gain bounds.
+    - ``g_range`` (``(0.01, 1e4)``), ``h_range`` (``(0.01, 1e5)``): the gain bounds.
     - ``feature_spec``: a :class:`road_env.features.FeatureSpec` or its fields.
     - ``plant``: what makes the measurements: ``"linear"`` (default), ``"nonlinear"``
       (asymmetric damper, progressive spring, bump stop, tyre lift-off) or ``"half-car"``
