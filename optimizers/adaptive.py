@@ -172,7 +172,13 @@ class AdaptiveTest:
         gains = np.asarray(gains, dtype=float)
         return self._score([self.env.evaluate_constant(gains, s) for s in self.seeds], False)
 
-    def score_policy(self, policy: MLPPolicy) -> AdaptiveScore:
-        """A numpy policy choosing the gains every window."""
+    def score_policy(self, policy: MLPPolicy,
+                     initial_gains: np.ndarray | None = None) -> AdaptiveScore:
+        """A numpy policy choosing the gains every window.
+
+        ``initial_gains`` (physical; the policy's base gains, those of its gain file) drive
+        the lead-in window, as the runtime starts from the gain file's gains.
+        """
         act = policy_callable(policy, self.env)
-        return self._score([self.env.run_policy(act, s) for s in self.seeds], True)
+        return self._score([self.env.run_policy(act, s, initial_gains) for s in self.seeds],
+                           True)

@@ -97,7 +97,7 @@ def test_observer_state_carries_across_gain_changes_exactly():
     for action in ACTIONS:
         gains.append(env.step(action)[4]["gains"])
     reference = _reference_recovery(env, gains)
-    sos = env.highpass.sos(env.fs)
+    sos = np.vstack([env.highpass.sos(env.fs)] * 2)  # the high-pass twice
     expected = scipy.signal.sosfilt(sos, reference)
     got = env.recovered_highpassed
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9 * np.max(np.abs(expected)))
@@ -115,12 +115,18 @@ def test_constant_gains_window_by_window_equal_one_pass_over_the_drive():
     penalties = [env.step(action)[4]["penalty"] for _ in range(env.n_windows)]
     drive = env.drive
     observer = road_env.RecoveryObserver(env.model, gains[0], gains[1:])
-    sos = env.highpass.sos(env.fs)
+    sos = np.vstack([env.highpass.sos(env.fs)] * 2)  # the high-pass twice
     recovered_hp = scipy.signal.sosfilt(sos, observer.recover(drive.measured, env.fs))
     true_hp = scipy.signal.sosfilt(sos, drive.road)
+    # Each window's error over its segment's true power (the segment's scored samples).
+    n = np.arange(true_hp.size)
+    segment = np.searchsorted(drive.segment_starts, n / env.fs, side="right") - 1
+    assert len(set(segment[100:])) > 1  # the drive changes segment
+    power = {i: np.mean(true_hp[(segment == i) & (n >= 100)] ** 2) for i in set(segment)}
+    reference = np.array([power[i] for i in segment])
     windows = np.arange(1, env.n_windows + 1)
     expected = [np.sum((recovered_hp - true_hp)[w * 100:(w + 1) * 100] ** 2)
-                / np.sum(true_hp[w * 100:(w + 1) * 100] ** 2) for w in windows]
+                / np.sum(reference[w * 100:(w + 1) * 100]) for w in windows]
     np.testing.assert_allclose(penalties, expected, rtol=1e-8)
     np.testing.assert_allclose(env.true_highpassed, true_hp, rtol=0, atol=1e-12)
 
@@ -172,11 +178,15 @@ def test_constant_policy_and_adaptive_policy_drive_the_same_drive():
     assert constant.penalties.shape == adaptive.penalties.shape == (env.n_windows,)
     np.testing.assert_allclose(constant.gains, [[1.0, 3.0, 30.0]] * env.n_windows, rtol=1e-6)
     assert constant.total_reward == pytest.approx(-np.sum(constant.penalties))
-    # By hand: the same numbers.
-    env.reset(seed=7)
+    # By hand: the same numbers, the lead-in on the same gains (as the runtime starts from
+    # a gain file's); from the environment's initial gains the first windows differ.
     action = env.gains_to_action([1.0, 3.0, 30.0])
+    env.reset(seed=7, options={"initial_gains": env.action_to_gains(action)})
     by_hand = [env.step(action)[1] for _ in range(env.n_windows)]
     np.testing.assert_array_equal(by_hand, -constant.penalties)
+    env.reset(seed=7)
+    from_centre = [env.step(action)[1] for _ in range(env.n_windows)]
+    assert from_centre[0] != by_hand[0]
 
 
 @pytest.mark.parametrize("action, message", [
@@ -216,3 +226,30 @@ def test_render_is_an_rgb_uint8_image():
 def test_bad_arguments_are_clear_value_errors(kwargs, message):
     with pytest.raises(ValueError, match=message):
         make(**kwargs)
+
+
+def test_window_reward_ranks_gains_as_the_static_penalty_does_on_the_same_drives():
+    """One metric: on drives of one condition each (one segment), the mean window penalty
+    and the static TimeDomainPenalty on the same drives rank random gains alike."""
+    from scipy.stats import spearmanr
+
+    env = AdaptiveGainEnv(sensors="sprung", duration=10.0, fs=100.0,
+                          segment_s=(100.0, 100.0), transition_s=0.0)
+    seeds = range(4)
+    drives = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        drives.append(env.drive)
+    road_set = road_env.RoadSet(
+        fs=env.fs, sensors="sprung", road=np.array([d.road for d in drives]),
+        measured=np.array([d.measured for d in drives]),
+        speeds=np.array([d.speed[0] for d in drives]),
+        classes=tuple(d.classes[0] for d in drives), cars=tuple(d.car for d in drives))
+    assert len(set(road_set.classes)) > 1
+    static = road_env.TimeDomainPenalty(road_set, env.car, highpass=env.highpass,
+                                        transient_s=env.window_s, tail_s=0.0)
+    gains = env.bounds.to_physical(np.random.default_rng(0).uniform(-1, 1, (20, 2)))
+    window = [np.mean([env.evaluate_constant(g, s).mean_penalty for s in seeds])
+              for g in gains]
+    rho = spearmanr(static.batch(gains), window)[0]
+    assert rho >= 0.9, rho  # measured 1.0 here

@@ -38,8 +38,9 @@ def test_result_is_an_exported_policy_with_its_typical_static_gains(problem, tra
     assert isinstance(result.policy, MLPPolicy) and result.is_policy
     assert result.policy.features == make_env(SETTINGS).feature_spec
     assert result.policy.bounds.sensors == "sprung" and result.policy.output == "clip"
-    # typical_drives (4) per-drive medians, the overall median, then the polish: all 60.
-    assert result.evaluations == 60 == result.history.size and result.budget == 60
+    # typical_drives (4) per-drive medians, the overall median, then the polish (which may
+    # converge before the budget is spent).
+    assert 5 < result.evaluations == result.history.size <= 60 and result.budget == 60
     assert result.info["timesteps"] == 2048 and result.info["algorithm"] == "PPO"
     # The reported penalty is the training penalty of the reported static gains.
     assert result.penalty == pytest.approx(problem.objective(result.gains[None, :])[0])

@@ -103,23 +103,31 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    ``-penalty`` of the window: ``sum e^2 / sum hp(true)^2`` over the window's samples, with
-    ``e = hp(recovered) - hp(true)`` and ``hp`` the *causal* Butterworth high-pass whose
-    state carries across windows, on both the recovered and the true road (both start at
-    rest at the start of the drive). A zero-phase filter would need the future; a filter
-    restarted every window would add its own start-up to every window. The causal filter's
-    phase lag is the same on both roads, so the error is that of the recovery alone, seen
-    through one linear filter. Windows are normalised by their own true power, so a smooth
-    window weighs as much as a rough one; a penalty is capped at
+    ``-penalty`` of the window: ``sum e^2 / sum P_segment`` over the window's samples, with
+    ``e = hp(recovered) - hp(true)``, ``hp`` the *causal* Butterworth high-pass run twice
+    in cascade (so its magnitude is that of the zero-phase filter of the static penalty,
+    ``sosfiltfilt``) whose state carries across windows, on both the recovered and the
+    true road (both start at rest at the start of the drive), and ``P_segment`` the mean
+    ``hp(true)^2`` of the window's segment (its road class and speed). A zero-phase filter
+    would need the future; a filter restarted every window would add its own start-up to
+    every window; the causal filter's phase lag is the same on both roads, so the error is
+    that of the recovery alone. Normalised by its segment's power, a segment scores as the
+    static penalty scores a whole drive of one condition (``sum e^2 / sum hp(true)^2``), so
+    the two rank gains alike (Spearman >= 0.9 over random gains on the same drives,
+    ``tests/test_envs_adaptive_gain.py``), and a smooth segment still weighs as much as a
+    rough one; a 1 s window's own power swings several-fold within a segment (a few cycles
+    of the longest wavelengths), so it is not the normaliser. A penalty is capped at
     :data:`road_env.UNSTABLE_PENALTY`. ``info`` carries ``gains``, ``G``, ``H``,
-    ``penalty``, its parts ``error_energy`` and ``true_energy`` (m^2), ``relative_rms``,
+    ``penalty``, its parts ``error_energy`` and ``reference_energy`` (m^2, the segment's
+    power over the window), ``true_energy`` (the window's own), ``relative_rms``,
     ``stability_margin``, ``unstable``, ``action_clipped``, ``time`` (window start, s),
     ``speed`` (mean, m/s) and ``road_class``.
 
     ## Starting State
 
     A new drive at every ``reset``; the same seed gives the same drive. The observer starts
-    at rest with ``initial_gains``.
+    at rest with ``initial_gains``, or with ``reset(options={"initial_gains": gains})``
+    (the gain file's gains, where the runtime starts).
 
     ## Episode End
 
@@ -139,7 +147,7 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``window_s`` (1 s): decision window.
     - ``segment_s`` (``(5, 15)`` s): range of segment durations; ``transition_s`` (2 s).
     - ``initial_gains``: physical ``[G, H...]`` of the lead-in window; the centre of the
-      unit box by default.
+      unit box by default (``reset(options={"initial_gains": ...})`` overrides it per drive).
     - ``render_mode``: None or ``"rgb_array"`` (the last seconds of the high-passed true and
       recovered road, the last window shaded).
 
@@ -197,18 +205,11 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
                              f"AdaptiveGain-v0 changes speed (use 'linear' or 'nonlinear')")
         if initial_gains is None:
             initial_gains = self.bounds.to_physical(np.zeros(self.bounds.dimension))
-        self.initial_gains = np.asarray(initial_gains, dtype=float)
-        if not (self.initial_gains.shape == (self.bounds.dimension,)
-                and self.bounds.contains(self.initial_gains)):
-            raise ValueError(f"initial_gains must be {self.bounds.dimension} physical gains "
-                             f"inside the bounds {self.bounds.lower.tolist()} - "
-                             f"{self.bounds.upper.tolist()}, got {initial_gains!r}")
         self.model = quarter_car_model(self.car, sensors)
-        if not RecoveryObserver(self.model, self.initial_gains[0],
-                                self.initial_gains[1:]).is_stable:
-            raise ValueError(f"initial_gains {self.initial_gains.tolist()} make the observer "
-                             f"unstable")
-        self._filter = DiscreteSystem.from_sos(self.highpass.sos(self.fs))
+        self.initial_gains = self._check_initial_gains(initial_gains)
+        # Twice: the magnitude of the static penalty's zero-phase filter (one metric).
+        sos = self.highpass.sos(self.fs)
+        self._filter = DiscreteSystem.from_sos(np.vstack([sos, sos]))
 
         columns = sensor_names(sensors)
         n_features = len(columns) * len(self.feature_spec.bands_hz)
@@ -225,6 +226,20 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, (d,), dtype=np.float32)
         self._simulators: dict[tuple[float, ...], tuple[RecoveryObserver, FOHSystem | None]] = {}
         self._drive: SegmentedDrive | None = None
+
+    def _check_initial_gains(self, initial_gains: Any) -> np.ndarray:
+        try:
+            gains = np.asarray(initial_gains, dtype=float)
+        except (TypeError, ValueError):
+            gains = np.empty(0)
+        if not (gains.shape == (self.bounds.dimension,) and np.all(np.isfinite(gains))
+                and self.bounds.contains(gains)):
+            raise ValueError(f"initial_gains must be {self.bounds.dimension} physical gains "
+                             f"inside the bounds {self.bounds.lower.tolist()} - "
+                             f"{self.bounds.upper.tolist()}, got {initial_gains!r}")
+        if not RecoveryObserver(self.model, gains[0], gains[1:]).is_stable:
+            raise ValueError(f"initial_gains {gains.tolist()} make the observer unstable")
+        return gains
 
     # -- units --------------------------------------------------------------------------
     def action_to_gains(self, action: np.ndarray) -> np.ndarray:
@@ -301,15 +316,32 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
             transition_s=self.transition_s)
         # Both roads through the same causal high-pass from rest (both start at 0).
         self._true_hp = self._filter.simulate(self._drive.road)[0][0]
+        self._reference_power = self._segment_power(self._true_hp)
+        initial = self.initial_gains
+        if options and options.get("initial_gains") is not None:
+            initial = self._check_initial_gains(options["initial_gains"])
         self._recovered_hp = np.full(self._drive.n_samples, np.nan)
         self._xi, self._z = None, np.zeros(self._filter.n_states)
         self._simulator, self._gains = None, None
         self._index, self._done = 0, False
-        self._unit = self.bounds.to_unit(self.initial_gains)
+        self._unit = self.bounds.to_unit(initial)
         self._last_info: dict[str, Any] | None = None
-        self._run_window(0, self.initial_gains, self._observer(self.initial_gains)[1])
+        self._run_window(0, initial, self._observer(initial)[1])
         return self._observation(0, self._unit), {"road_class": self._drive.class_at(0.0),
-                                                  "gains": self.initial_gains.copy()}
+                                                  "gains": initial.copy()}
+
+    def _segment_power(self, true_hp: np.ndarray) -> np.ndarray:
+        """Per sample, the mean ``hp(true)^2`` of its segment (lead-in excluded)."""
+        time = np.arange(true_hp.size) / self.fs
+        segment = np.searchsorted(self.drive.segment_starts, time, side="right") - 1
+        scored = np.arange(true_hp.size) >= self.window
+        power = np.zeros(len(self.drive.segment_starts))
+        for i in range(power.size):
+            inside = (segment == i) & scored
+            if not np.any(inside):  # a segment within the lead-in: its own samples
+                inside = segment == i
+            power[i] = np.mean(true_hp[inside] ** 2)
+        return power[segment]
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._drive is None:
@@ -333,20 +365,24 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         true = self._true_hp[span]
         true_energy = float(np.sum(true ** 2))
+        reference_energy = float(np.sum(self._reference_power[span]))
         if simulator is None:
             windows_left = self.n_windows - index + 1
             penalty = UNSTABLE_PENALTY
             info |= {"penalty": penalty, "error_energy": np.inf, "true_energy": true_energy,
+                     "reference_energy": reference_energy,
                      "relative_rms": float(np.sqrt(penalty))}
             reward = -UNSTABLE_PENALTY * windows_left
             terminated, truncated = True, False
         else:
             self._run_window(index, gains, simulator)
             error_energy = float(np.sum((self._recovered_hp[span] - true) ** 2))
-            penalty = error_energy / true_energy if true_energy > 0 else UNSTABLE_PENALTY
+            penalty = (error_energy / reference_energy if reference_energy > 0
+                       else UNSTABLE_PENALTY)
             penalty = min(penalty, UNSTABLE_PENALTY) if np.isfinite(penalty) else UNSTABLE_PENALTY
             info |= {"penalty": penalty, "error_energy": error_energy,
-                     "true_energy": true_energy, "relative_rms": float(np.sqrt(penalty))}
+                     "true_energy": true_energy, "reference_energy": reference_energy,
+                     "relative_rms": float(np.sqrt(penalty))}
             reward = -penalty
             terminated, truncated = False, index == self.n_windows
         self._unit, self._done = clipped, terminated or truncated
@@ -377,12 +413,14 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # -- policies over whole drives -----------------------------------------------------
     def run_policy(self, policy: Callable[[np.ndarray], np.ndarray],
-                   seed: int | None) -> DriveResult:
+                   seed: int | None, initial_gains: np.ndarray | None = None) -> DriveResult:
         """Drive one whole drive (``reset(seed=seed)``) with ``policy(observation) -> action``.
 
-        This resets the environment.
+        ``initial_gains`` (physical) drive the lead-in window, as the runtime starts from a
+        gain file's gains; the environment's ``initial_gains`` by default. This resets the
+        environment.
         """
-        observation, _ = self.reset(seed=seed)
+        observation, _ = self.reset(seed=seed, options={"initial_gains": initial_gains})
         rewards, penalties, rms, gains = [], [], [], []
         done, unstable = False, False
         while not done:
@@ -404,4 +442,5 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         clipped into the bounds, as an action would be. This resets the environment.
         """
         action = self.gains_to_action(np.asarray(gains, dtype=float))
-        return self.run_policy(lambda _observation: action, seed)
+        # The lead-in too: the gains every window runs (the float32 action's).
+        return self.run_policy(lambda _observation: action, seed, self.action_to_gains(action))
