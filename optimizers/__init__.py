@@ -3,7 +3,9 @@
 * :mod:`optimizers.base` -- the interface: :class:`Problem`, :class:`Optimizer`, :class:`Result`;
 * :mod:`optimizers.registry` -- the plug-ins by name (``registry.names()``, ``registry.get``);
 * :mod:`optimizers.problem` -- the training problem on randomised roads and the held-out test;
-* :mod:`optimizers.compare` -- ``python -m optimizers.compare``.
+* :mod:`optimizers.comparison` -- a comparison's runs and the rows of its tables;
+* :mod:`optimizers.reporting` -- its tables, captions and figures, written to files;
+* :mod:`optimizers.compare` -- ``python -m optimizers.compare``: runs it, and the command.
 """
 
 from optimizers.base import BudgetExhausted, Optimizer, Problem, Result

@@ -14,14 +14,11 @@ from __future__ import annotations
 import argparse
 import ast
 import contextlib
-import csv
-import math
 import multiprocessing
 import sys
 import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +32,18 @@ from optimizers.adaptive import (
     AdaptiveTest,
 )
 from optimizers.base import Result
+from optimizers.comparison import REFERENCE_NAME, Comparison, Run
 from optimizers.export import HeldOut, export_policy_winner, export_static
 from optimizers.problem import ProblemSettings, TestScore, TestScorer, build_problem, warm_up
-from optimizers.reference import ReferenceScore, kalman_reference
+from optimizers.reference import kalman_reference
 from optimizers.registry import registry
+from optimizers.reporting import (
+    adaptive_caption,
+    caption,
+    format_adaptive_table,
+    format_table,
+    write_report,
+)
 from road_env.envs.plant import PLANTS
 from road_env.statespace import SENSOR_SETS
 
@@ -46,6 +51,7 @@ __all__ = [
     "DEFAULT_BUDGET",
     "DEFAULT_SEEDS",
     "QUICK_SETTINGS",
+    "REFERENCE_NAME",
     "Comparison",
     "main",
     "open_executor",
@@ -74,13 +80,6 @@ SENSORS_HELP = ("accelerometers of the problem (default sprung: with an unsprung
                 "accelerometer the optimum sits on the H bounds and every optimiser ends "
                 "within 0.01 %% of the others; the sprung one alone has an interior optimum "
                 "on a G-H ridge where the methods differ)")
-#: Name of the Kalman smoother's reference row.
-REFERENCE_NAME = "kalman-smoother (reference)"
-#: Within this fraction of the best penalty any run found counts as "there".
-NEAR_BEST = 0.01
-#: A finer mark: where methods differ when every one gets within 1 % quickly.
-VERY_NEAR_BEST = 0.001
-
 HELP = __doc__.replace("``", "") + """
 examples:
   python -m optimizers.compare                      every optimiser, default budget and seeds
@@ -91,165 +90,6 @@ examples:
   python -m optimizers.compare --workers 2          populations evaluated in 2 processes
   python -m optimizers.compare --scheduler tcp://10.0.0.5:8786   on a Dask cluster
 """
-
-
-@dataclass(frozen=True)
-class Run:
-    """One optimiser run, its test score and its score on the held-out changing drives."""
-
-    result: Result
-    test: TestScore
-    adaptive: AdaptiveScore | None = None
-    #: For a policy: its typical static gains held constant on the same drives, the
-    #: control that separates what adaptation gains from what the training metric does.
-    adaptive_constant: AdaptiveScore | None = None
-
-
-@dataclass
-class Comparison:
-    """All runs of a comparison, by optimiser (in the order asked)."""
-
-    settings: ProblemSettings
-    budget: int
-    seeds: tuple[int, ...]
-    runs: dict[str, list[Run]]
-    wall_time: float
-    adaptive_test: tuple[int, float] = (DEFAULT_TEST_DRIVES, DEFAULT_TEST_DURATION_S)
-    #: The Kalman RTS smoother on the same test drives (:mod:`optimizers.reference`).
-    reference: ReferenceScore | None = None
-
-    @property
-    def best_training_penalty(self) -> float:
-        return min(run.result.penalty for runs in self.runs.values() for run in runs)
-
-    def best_run(self, name: str) -> Run:
-        """The run of ``name`` with the lowest *training* penalty (gains chosen on training)."""
-        return min(self.runs[name], key=lambda run: run.result.penalty)
-
-    @property
-    def winner(self) -> str:
-        """The optimiser with the lowest mean test penalty over seeds (static gains)."""
-        return min(self.runs, key=lambda name: np.mean([r.test.penalty
-                                                        for r in self.runs[name]]))
-
-    def _adaptive_mean(self, name: str) -> float:
-        return float(np.mean([r.adaptive.penalty for r in self.runs[name]]))
-
-    @property
-    def policy_names(self) -> tuple[str, ...]:
-        """Optimisers whose result is an adaptive policy."""
-        return tuple(n for n, runs in self.runs.items() if runs[0].result.is_policy)
-
-    @property
-    def best_static_adaptive(self) -> str | None:
-        """The static optimiser with the lowest mean penalty on the changing drives."""
-        static = [n for n in self.runs if n not in self.policy_names]
-        return min(static, key=self._adaptive_mean) if static else None
-
-    def policy_gain(self, name: str) -> float | None:
-        """How much lower (fraction) policy ``name``'s mean penalty on the changing drives is
-        than the best static gains' (negative: it falls short), or None without both."""
-        best = self.best_static_adaptive
-        if best is None or name not in self.policy_names:
-            return None
-        return 1.0 - self._adaptive_mean(name) / self._adaptive_mean(best)
-
-    @property
-    def policy_wins(self) -> str | None:
-        """The policy optimiser that beats every static one on the changing drives, if any."""
-        gains = {n: self.policy_gain(n) for n in self.policy_names}
-        winners = [n for n, g in gains.items() if g is not None and g > 0]
-        return max(winners, key=lambda n: gains[n]) if winners else None
-
-    def adaptive_rows(self) -> list[dict]:
-        """The second table: every method on the held-out changing drives."""
-        rows = []
-
-        def row(name: str, mode: str, scores: list[AdaptiveScore]) -> dict:
-            penalties = np.array([s.penalty for s in scores])
-            return {
-                "optimizer": name,
-                "mode": mode,
-                "window_penalty_mean": float(penalties.mean()),
-                "window_penalty_std": (float(penalties.std(ddof=1)) if penalties.size > 1
-                                       else 0.0),
-                "relative_rms_pct": float(np.mean([s.relative_rms_percent for s in scores])),
-                "unstable_drives": int(sum(s.unstable for s in scores)),
-                "drives": self.adaptive_test[0],
-                "seeds": len(scores),
-            }
-
-        for name, runs in self.runs.items():
-            if name in self.policy_names:
-                rows.append(row(name, "adaptive policy", [r.adaptive for r in runs]))
-                rows.append(row(f"{name} typical gains", "constant gains (control)",
-                                [r.adaptive_constant for r in runs]))
-            else:
-                rows.append(row(name, "constant gains", [r.adaptive for r in runs]))
-        return rows
-
-    def adaptation_gain(self, name: str) -> float | None:
-        """How much lower (fraction) policy ``name``'s mean window penalty is than that of
-        its own typical gains held constant (negative: adapting hurts)."""
-        if name not in self.policy_names:
-            return None
-        runs = self.runs[name]
-        return 1.0 - (np.mean([r.adaptive.penalty for r in runs])
-                      / np.mean([r.adaptive_constant.penalty for r in runs]))
-
-    def rows(self) -> list[dict]:
-        """The table: one row per optimiser."""
-        best_penalty = self.best_training_penalty
-        names = self.settings.bounds.names
-        rows = []
-        for name, runs in self.runs.items():
-            test = np.array([r.test.penalty for r in runs])
-            best = self.best_run(name)
-            row = {
-                "optimizer": name,
-                "test_penalty_mean": float(test.mean()),
-                "test_penalty_std": float(test.std(ddof=1)) if test.size > 1 else 0.0,
-                "relative_rms_pct": float(np.mean([r.test.relative_rms_percent for r in runs])),
-                "frequency_penalty": float(np.mean([r.test.frequency_penalty for r in runs])),
-                "iri_error_pct": float(np.mean([r.test.iri_error_percent for r in runs])),
-                "train_penalty_mean": float(np.mean([r.result.penalty for r in runs])),
-                "evaluations": int(np.mean([r.result.evaluations for r in runs])),
-                **_evaluations_to(runs, best_penalty * (1.0 + NEAR_BEST), "1pct"),
-                **_evaluations_to(runs, best_penalty * (1.0 + VERY_NEAR_BEST), "0.1pct"),
-                "wall_time_s": float(np.mean([r.result.wall_time for r in runs])),
-                "seeds": len(runs),
-            }
-            row.update({key: float(v) for key, v in zip(names, best.result.gains, strict=True)})
-            row["at_bounds"] = _at_bounds(self.settings, best.result.gains)
-            rows.append(row)
-        if self.reference is not None and rows:
-            ref = self.reference
-            row = dict.fromkeys(rows[0], math.nan)
-            row.update({"optimizer": REFERENCE_NAME, "test_penalty_mean": ref.penalty,
-                        "test_penalty_std": 0.0, "relative_rms_pct": ref.relative_rms_percent,
-                        "iri_error_pct": ref.iri_error_percent, "evaluations": 0,
-                        "evals_to_1pct": None, "reached_1pct": "-",
-                        "evals_to_0.1pct": None, "reached_0.1pct": "-",
-                        "seeds": 0, "at_bounds": ""})
-            rows.append(row)
-        return rows
-
-
-def _at_bounds(settings: ProblemSettings, gains: np.ndarray) -> str:
-    """Which gains sit on a bound (then the bound, not the penalty, chose them)."""
-    bounds = settings.bounds
-    unit = bounds.to_unit(gains)
-    marks = [f"{name} {'low' if u < 0 else 'high'}"
-             for name, u in zip(bounds.names, unit, strict=True) if abs(u) > 1 - 1e-3]
-    return ", ".join(marks)
-
-
-def _evaluations_to(runs: Sequence[Run], target: float, label: str) -> dict:
-    """Median over seeds of the evaluations to reach ``target``, and how many seeds did."""
-    reached = [run.result.evaluations_to_reach(target) for run in runs]
-    hits = [n for n in reached if n is not None]
-    return {f"evals_to_{label}": int(np.median(hits)) if hits else None,
-            f"reached_{label}": f"{len(hits)}/{len(runs)}"}
 
 
 # -- running -------------------------------------------------------------------------------
@@ -347,189 +187,6 @@ def score_result(scorer: TestScorer, result: Result) -> TestScore:
     if result.is_policy and result.gains is None:
         raise ValueError(f"{result.optimizer}: a policy result needs static gains beside it")
     return scorer.score(result.gains)
-
-
-# -- reporting -----------------------------------------------------------------------------
-def _gain_columns(settings: ProblemSettings) -> tuple[str, ...]:
-    return settings.bounds.names
-
-
-def _reached(row: dict, label: str) -> str:
-    evaluations, reached = row[f"evals_to_{label}"], row[f"reached_{label}"]
-    return f"{'never' if evaluations is None else evaluations} ({reached})"
-
-
-def format_table(comparison: Comparison, markdown: bool = False) -> str:
-    """The table as aligned text, or as a Markdown table."""
-    gains = _gain_columns(comparison.settings)
-    header = ["optimizer", "test penalty (mean ± sd)", "rel. RMS %", "IRI err %",
-              "freq. penalty", "train penalty", "evals", f"evals to {NEAR_BEST:.0%}",
-              f"evals to {VERY_NEAR_BEST:.1%}", "wall s", *gains, "at bounds"]
-    lines = []
-    for row in comparison.rows():
-        if row["optimizer"] == REFERENCE_NAME:
-            lines.append([row["optimizer"], f"{row['test_penalty_mean']:.7g}",
-                          f"{row['relative_rms_pct']:.3f}", f"{row['iri_error_pct']:.2f}",
-                          *["-"] * (len(header) - 4)])
-            continue
-        lines.append([
-            row["optimizer"],
-            # Seven digits: on this problem good gains differ in the fifth.
-            f"{row['test_penalty_mean']:.7g} ± {row['test_penalty_std']:.1e}",
-            f"{row['relative_rms_pct']:.3f}",
-            f"{row['iri_error_pct']:.2f}",
-            f"{row['frequency_penalty']:.3g}",
-            f"{row['train_penalty_mean']:.7g}",
-            str(row["evaluations"]),
-            _reached(row, "1pct"),
-            _reached(row, "0.1pct"),
-            f"{row['wall_time_s']:.2f}",
-            *(f"{row[g]:.4g}" for g in gains),
-            row["at_bounds"] or "-",
-        ])
-    return _layout(header, lines, markdown, left=1)
-
-
-def format_adaptive_table(comparison: Comparison, markdown: bool = False) -> str:
-    """The second table (held-out changing drives) as aligned text or Markdown."""
-    header = ["optimizer", "mode", "window penalty (mean ± sd)", "rel. RMS %",
-              "unstable drives"]
-    lines = [[row["optimizer"], row["mode"],
-              f"{row['window_penalty_mean']:.5g} ± {row['window_penalty_std']:.1e}",
-              f"{row['relative_rms_pct']:.2f}", str(row["unstable_drives"])]
-             for row in comparison.adaptive_rows()]
-    return _layout(header, lines, markdown, left=2)
-
-
-def _layout(header: list[str], lines: list[list[str]], markdown: bool, left: int) -> str:
-    """Markdown, or text columns: the first ``left`` left-aligned, the rest right-aligned."""
-    if markdown:
-        out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        out += ["| " + " | ".join(cells) + " |" for cells in lines]
-        return "\n".join(out)
-    widths = [max(len(h), *(len(c[i]) for c in lines)) for i, h in enumerate(header)]
-    fmt = "  ".join(f"{{:<{w}}}" if i < left else f"{{:>{w}}}" for i, w in enumerate(widths))
-    return "\n".join([fmt.format(*header), fmt.format(*("-" * w for w in widths)),
-                      *(fmt.format(*cells) for cells in lines)])
-
-
-def adaptive_verdict(comparison: Comparison) -> str:
-    """Whether the adaptive policy beats the best static gains on the changing drives."""
-    best = comparison.best_static_adaptive
-    verdicts = []
-    for name in comparison.policy_names:
-        gain = comparison.policy_gain(name)
-        if gain is None:
-            continue
-        if gain > 0:
-            verdicts.append(f"The adaptive policy ({name}) beats the best static gains "
-                            f"({best}) by {100 * gain:.2f} % (lower mean window penalty).")
-        else:
-            verdicts.append(f"The adaptive policy ({name}) does not beat the best static "
-                            f"gains ({best}): its mean window penalty is {-100 * gain:.2f} % "
-                            f"higher.")
-        own = comparison.adaptation_gain(name)
-        verdicts.append(
-            f"Against its own typical gains held constant (the control row), adapting "
-            f"{'lowers' if own > 0 else 'raises'} the penalty by {abs(100 * own):.2f} %"
-            f"{'' if own > 0 else ' (adaptation itself does not pay here)'}.")
-    return " ".join(verdicts) or "No adaptive policy in this comparison."
-
-
-def _adaptive_caption(comparison: Comparison) -> str:
-    n, duration = comparison.adaptive_test
-    timesteps = {name: comparison.runs[name][0].result.info.get("timesteps")
-                 for name in comparison.policy_names}
-    trained = "; ".join(f"{name} trained on {t} windows per seed"
-                        for name, t in timesteps.items() if t)
-    return (f"Held-out changing drives: {n} AdaptiveGain-v0 drives x {duration:g} s (speed "
-            f"and road class change every 5-15 s; seeds derived from test seed "
-            f"{comparison.settings.test_seed}, never used in training). Static gains run as "
-            f"constant policies, policies adapt every 1 s window. Mean window penalty "
-            f"(causal high-pass, each window normalised by its own true power) and relative "
-            f"RMS error over every window of every drive, mean over seeds"
-            f"{'; ' + trained if trained else ''}. " + adaptive_verdict(comparison))
-
-
-def _caption(comparison: Comparison) -> str:
-    s = comparison.settings
-    return (f"Training: {s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
-            f"{s.train_seed}), sensors {s.sensors}; test: {s.n_test_roads} held-out drives "
-            f"(seed {s.test_seed}). Budget {comparison.budget} penalty evaluations, seeds "
-            f"{', '.join(map(str, comparison.seeds))}. Test metrics are means over seeds; "
-            f"gains are those of each optimiser's best training run. 'evals to "
-            f"{NEAR_BEST:.0%}': median over seeds of the evaluations needed to come within "
-            f"{NEAR_BEST:.0%} of the best training penalty of any run "
-            f"({comparison.best_training_penalty:.6g}), with how many seeds got there "
-            f"(likewise for {VERY_NEAR_BEST:.1%}). "
-            f"Winner (lowest mean test penalty): {comparison.winner}. 'IRI err %': mean "
-            f"relative error of the IRI (ASTM E1926) of the high-passed recovered road."
-            + (f" {REFERENCE_NAME}: the Kalman RTS smoother on the quarter car with an ISO "
-               f"8608-shaped road state, told each drive's class, speed and noise, on the "
-               f"same test drives: the best linear estimator, for reference."
-               if comparison.reference is not None else "")
-            + (f" Rows of {', '.join(comparison.policy_names)}: the policy's typical static "
-               f"gains (its gain file's starting gains; evaluations are of those only, "
-               f"training is counted in windows); the adaptive policy is scored in the second "
-               f"table." if comparison.policy_names else ""))
-
-
-def _write_rows(path: Path, rows: list[dict]) -> Path:
-    """``rows`` (dicts with the same keys) as a CSV with a header; returns ``path``."""
-    with path.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
-
-
-def write_tables(comparison: Comparison, out: Path) -> list[Path]:
-    """``comparison.csv``, ``comparison.md`` and ``runs.csv`` (one row per seed) in ``out``."""
-    rows = comparison.rows()
-    table_csv = _write_rows(out / "comparison.csv", rows)
-    table_md = out / "comparison.md"
-    table_md.write_text("# Optimiser comparison\n\n" + format_table(comparison, markdown=True)
-                        + "\n\n" + _caption(comparison) + "\n\n"
-                        + "## Held-out changing drives\n\n"
-                        + format_adaptive_table(comparison, markdown=True)
-                        + "\n\n" + _adaptive_caption(comparison) + "\n")
-    adaptive_csv = _write_rows(out / "adaptive.csv", comparison.adaptive_rows())
-    runs_csv = out / "runs.csv"
-    names = _gain_columns(comparison.settings)
-    with runs_csv.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["optimizer", "seed", "train_penalty", "test_penalty",
-                         "relative_rms_pct", "frequency_penalty", "evaluations",
-                         "wall_time_s", *names, "adaptive_window_penalty",
-                         "adaptive_relative_rms_pct"])
-        for name, runs in comparison.runs.items():
-            for run in runs:
-                r = run.result
-                writer.writerow([name, r.seed, r.penalty, run.test.penalty,
-                                 run.test.relative_rms_percent, run.test.frequency_penalty,
-                                 r.evaluations, r.wall_time, *r.gains,
-                                 run.adaptive.penalty, run.adaptive.relative_rms_percent])
-    return [table_csv, table_md, adaptive_csv, runs_csv]
-
-
-def write_figures(comparison: Comparison, out: Path) -> list[Path]:
-    """The convergence, recovery and frequency-response figures in ``out``."""
-    from optimizers import figures  # matplotlib only when figures are drawn
-
-    s = comparison.settings
-    winner = comparison.best_run(comparison.winner)
-    scorer = TestScorer(s)
-    return [
-        figures.plot_convergence({n: [r.result for r in runs]
-                                  for n, runs in comparison.runs.items()},
-                                 out / "convergence.png"),
-        figures.plot_recovery(scorer, comparison.winner, winner.result.gains,
-                              out / "recovery.png"),
-        figures.plot_frequency_response({n: comparison.best_run(n).result.gains
-                                         for n in comparison.runs}, s.car, s.sensors, s.fs,
-                                        s.frequencies_hz, out / "frequency_response.png",
-                                        highpass_hz=scorer.highpass.cutoff_hz),
-    ]
 
 
 # -- the command ---------------------------------------------------------------------------
@@ -692,17 +349,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         comparison = run_comparison(settings, names, budget, seeds, executor, show_progress,
                                     options, adaptive_test)
 
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    written = write_tables(comparison, out) + write_figures(comparison, out)
+    written = write_report(comparison, args.out)
     if not args.quiet:
         print(format_table(comparison))
         print()
-        print(_caption(comparison))
+        print(caption(comparison))
         print()
         print(format_adaptive_table(comparison))
         print()
-        print(_adaptive_caption(comparison))
+        print(adaptive_caption(comparison))
         print(f"\n{len(names)} optimisers x {len(seeds)} seeds in "
               f"{comparison.wall_time:.1f} s; wrote {', '.join(str(p) for p in written)}")
     if args.export is not None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -17,7 +18,10 @@ from optimizers.problem import TestScorer
 from road_env.observer import RecoveryObserver
 from road_env.statespace import quarter_car_model
 
-__all__ = ["plot_convergence", "plot_frequency_response", "plot_recovery"]
+if TYPE_CHECKING:
+    from optimizers.comparison import Comparison
+
+__all__ = ["plot_convergence", "plot_frequency_response", "plot_recovery", "write_figures"]
 
 
 def _padded(history: np.ndarray, length: int) -> np.ndarray:
@@ -121,3 +125,20 @@ def plot_frequency_response(gains_by_name: Mapping[str, np.ndarray], car, sensor
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def write_figures(comparison: Comparison, out: Path) -> list[Path]:
+    """The convergence, recovery and frequency-response figures in ``out``."""
+    s = comparison.settings
+    winner = comparison.best_run(comparison.winner)
+    scorer = TestScorer(s)
+    return [
+        plot_convergence({n: [r.result for r in runs] for n, runs in comparison.runs.items()},
+                         out / "convergence.png"),
+        plot_recovery(scorer, comparison.winner, winner.result.gains, out / "recovery.png"),
+        plot_frequency_response({n: comparison.best_run(n).result.gains
+                                 for n in comparison.runs}, s.car, s.sensors, s.fs,
+                                s.frequencies_hz, out / "frequency_response.png",
+                                highpass_hz=scorer.highpass.cutoff_hz),
+    ]
+

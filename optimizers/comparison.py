@@ -1,0 +1,212 @@
+"""The result of ``python -m optimizers.compare``: every run, and the rows of its tables.
+
+:class:`Comparison` holds the runs (by optimiser, with their test scores) and turns them
+into the rows of the two tables as plain dicts (:meth:`Comparison.rows`,
+:meth:`Comparison.adaptive_rows`), which :mod:`optimizers.reporting` formats and writes.
+A row is a dict keyed by column name; a row that lacks a column (a reference, say, has no
+gains) leaves it out or sets it to NaN or None, and every table shows "-" there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from optimizers.adaptive import DEFAULT_TEST_DRIVES, DEFAULT_TEST_DURATION_S, AdaptiveScore
+from optimizers.base import Result
+from optimizers.problem import ProblemSettings, TestScore
+from optimizers.reference import ReferenceScore
+
+__all__ = ["NEAR_BEST", "REFERENCE_NAME", "VERY_NEAR_BEST", "Comparison", "Run"]
+
+#: Name of the Kalman smoother's reference row.
+REFERENCE_NAME = "kalman-smoother (reference)"
+#: Within this fraction of the best penalty any run found counts as "there".
+NEAR_BEST = 0.01
+#: A finer mark: where methods differ when every one gets within 1 % quickly.
+VERY_NEAR_BEST = 0.001
+
+
+
+@dataclass(frozen=True)
+class Run:
+    """One optimiser run, its test score and its score on the held-out changing drives."""
+
+    result: Result
+    test: TestScore
+    adaptive: AdaptiveScore | None = None
+    #: For a policy: its typical static gains held constant on the same drives, the
+    #: control that separates what adaptation gains from what the training metric does.
+    adaptive_constant: AdaptiveScore | None = None
+
+
+@dataclass
+class Comparison:
+    """All runs of a comparison, by optimiser (in the order asked)."""
+
+    settings: ProblemSettings
+    budget: int
+    seeds: tuple[int, ...]
+    runs: dict[str, list[Run]]
+    wall_time: float
+    adaptive_test: tuple[int, float] = (DEFAULT_TEST_DRIVES, DEFAULT_TEST_DURATION_S)
+    #: The Kalman RTS smoother on the same test drives (:mod:`optimizers.reference`).
+    reference: ReferenceScore | None = None
+
+    @property
+    def best_training_penalty(self) -> float:
+        return min(run.result.penalty for runs in self.runs.values() for run in runs)
+
+    def best_run(self, name: str) -> Run:
+        """The run of ``name`` with the lowest *training* penalty (gains chosen on training)."""
+        return min(self.runs[name], key=lambda run: run.result.penalty)
+
+    @property
+    def winner(self) -> str:
+        """The optimiser with the lowest mean test penalty over seeds (static gains)."""
+        return min(self.runs, key=lambda name: np.mean([r.test.penalty
+                                                        for r in self.runs[name]]))
+
+    def _adaptive_mean(self, name: str) -> float:
+        return float(np.mean([r.adaptive.penalty for r in self.runs[name]]))
+
+    @property
+    def policy_names(self) -> tuple[str, ...]:
+        """Optimisers whose result is an adaptive policy."""
+        return tuple(n for n, runs in self.runs.items() if runs[0].result.is_policy)
+
+    @property
+    def best_static_adaptive(self) -> str | None:
+        """The static optimiser with the lowest mean penalty on the changing drives."""
+        static = [n for n in self.runs if n not in self.policy_names]
+        return min(static, key=self._adaptive_mean) if static else None
+
+    def policy_gain(self, name: str) -> float | None:
+        """How much lower (fraction) policy ``name``'s mean penalty on the changing drives is
+        than the best static gains' (negative: it falls short), or None without both."""
+        best = self.best_static_adaptive
+        if best is None or name not in self.policy_names:
+            return None
+        return 1.0 - self._adaptive_mean(name) / self._adaptive_mean(best)
+
+    @property
+    def policy_wins(self) -> str | None:
+        """The policy optimiser that beats every static one on the changing drives, if any."""
+        gains = {n: self.policy_gain(n) for n in self.policy_names}
+        winners = [n for n, g in gains.items() if g is not None and g > 0]
+        return max(winners, key=lambda n: gains[n]) if winners else None
+
+    def adaptive_rows(self) -> list[dict]:
+        """The second table: every method on the held-out changing drives."""
+        rows = []
+
+        def row(name: str, mode: str, scores: list[AdaptiveScore]) -> dict:
+            penalties = np.array([s.penalty for s in scores])
+            return {
+                "optimizer": name,
+                "mode": mode,
+                "window_penalty_mean": float(penalties.mean()),
+                "window_penalty_std": (float(penalties.std(ddof=1)) if penalties.size > 1
+                                       else 0.0),
+                "relative_rms_pct": float(np.mean([s.relative_rms_percent for s in scores])),
+                "unstable_drives": int(sum(s.unstable for s in scores)),
+                "drives": self.adaptive_test[0],
+                "seeds": len(scores),
+            }
+
+        for name, runs in self.runs.items():
+            if name in self.policy_names:
+                rows.append(row(name, "adaptive policy", [r.adaptive for r in runs]))
+                rows.append(row(f"{name} typical gains", "constant gains (control)",
+                                [r.adaptive_constant for r in runs]))
+            else:
+                rows.append(row(name, "constant gains", [r.adaptive for r in runs]))
+        return rows
+
+    def adaptation_gain(self, name: str) -> float | None:
+        """How much lower (fraction) policy ``name``'s mean window penalty is than that of
+        its own typical gains held constant (negative: adapting hurts)."""
+        if name not in self.policy_names:
+            return None
+        runs = self.runs[name]
+        return 1.0 - (np.mean([r.adaptive.penalty for r in runs])
+                      / np.mean([r.adaptive_constant.penalty for r in runs]))
+
+    def rows(self) -> list[dict]:
+        """The table: one row per optimiser."""
+        best_penalty = self.best_training_penalty
+        names = self.settings.bounds.names
+        rows = []
+        for name, runs in self.runs.items():
+            test = np.array([r.test.penalty for r in runs])
+            best = self.best_run(name)
+            row = {
+                "optimizer": name,
+                "test_penalty_mean": float(test.mean()),
+                "test_penalty_std": float(test.std(ddof=1)) if test.size > 1 else 0.0,
+                "relative_rms_pct": float(np.mean([r.test.relative_rms_percent for r in runs])),
+                "frequency_penalty": float(np.mean([r.test.frequency_penalty for r in runs])),
+                "iri_error_pct": float(np.mean([r.test.iri_error_percent for r in runs])),
+                "train_penalty_mean": float(np.mean([r.result.penalty for r in runs])),
+                "evaluations": int(np.mean([r.result.evaluations for r in runs])),
+                **_evaluations_to(runs, best_penalty * (1.0 + NEAR_BEST), "1pct"),
+                **_evaluations_to(runs, best_penalty * (1.0 + VERY_NEAR_BEST), "0.1pct"),
+                "wall_time_s": float(np.mean([r.result.wall_time for r in runs])),
+                "seeds": len(runs),
+            }
+            row.update({key: float(v) for key, v in zip(names, best.result.gains, strict=True)})
+            row["at_bounds"] = _at_bounds(self.settings, best.result.gains)
+            rows.append(row)
+        if self.reference is not None and rows:
+            ref = self.reference
+            row = dict.fromkeys(rows[0], math.nan)
+            row.update({"optimizer": REFERENCE_NAME, "test_penalty_mean": ref.penalty,
+                        "test_penalty_std": math.nan,
+                        "relative_rms_pct": ref.relative_rms_percent,
+                        "iri_error_pct": ref.iri_error_percent, "evaluations": 0,
+                        "evals_to_1pct": None, "reached_1pct": "-",
+                        "evals_to_0.1pct": None, "reached_0.1pct": "-",
+                        "seeds": 0, "at_bounds": ""})
+            rows.append(row)
+        return rows
+
+
+    def run_rows(self) -> list[dict]:
+        """One row per run (optimiser and seed), for ``runs.csv``."""
+        names = self.settings.bounds.names
+        rows = []
+        for name, runs in self.runs.items():
+            for run in runs:
+                r = run.result
+                rows.append({
+                    "optimizer": name, "seed": r.seed, "train_penalty": r.penalty,
+                    "test_penalty": run.test.penalty,
+                    "relative_rms_pct": run.test.relative_rms_percent,
+                    "frequency_penalty": run.test.frequency_penalty,
+                    "evaluations": r.evaluations, "wall_time_s": r.wall_time,
+                    **{key: float(v) for key, v in zip(names, r.gains, strict=True)},
+                    "adaptive_window_penalty": run.adaptive.penalty,
+                    "adaptive_relative_rms_pct": run.adaptive.relative_rms_percent,
+                })
+        return rows
+
+
+def _at_bounds(settings: ProblemSettings, gains: np.ndarray) -> str:
+    """Which gains sit on a bound (then the bound, not the penalty, chose them)."""
+    bounds = settings.bounds
+    unit = bounds.to_unit(gains)
+    marks = [f"{name} {'low' if u < 0 else 'high'}"
+             for name, u in zip(bounds.names, unit, strict=True) if abs(u) > 1 - 1e-3]
+    return ", ".join(marks)
+
+
+def _evaluations_to(runs: Sequence[Run], target: float, label: str) -> dict:
+    """Median over seeds of the evaluations to reach ``target``, and how many seeds did."""
+    reached = [run.result.evaluations_to_reach(target) for run in runs]
+    hits = [n for n in reached if n is not None]
+    return {f"evals_to_{label}": int(np.median(hits)) if hits else None,
+            f"reached_{label}": f"{len(hits)}/{len(runs)}"}
+

@@ -1,0 +1,79 @@
+"""Captions of the comparison's tables: what was run, how it is scored, who won.
+
+Each caption is a list of sentences (``*_sentences``) joined into one paragraph, so a
+caller can add a sentence for a row of its own, and :mod:`optimizers.reporting.tables`
+or the report page can wrap them to any width.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from optimizers.comparison import NEAR_BEST, REFERENCE_NAME, VERY_NEAR_BEST
+
+if TYPE_CHECKING:
+    from optimizers.comparison import Comparison
+
+__all__ = ["adaptive_caption", "adaptive_verdict", "caption"]
+
+
+def adaptive_verdict(comparison: Comparison) -> str:
+    """Whether the adaptive policy beats the best static gains on the changing drives."""
+    best = comparison.best_static_adaptive
+    verdicts = []
+    for name in comparison.policy_names:
+        gain = comparison.policy_gain(name)
+        if gain is None:
+            continue
+        if gain > 0:
+            verdicts.append(f"The adaptive policy ({name}) beats the best static gains "
+                            f"({best}) by {100 * gain:.2f} % (lower mean window penalty).")
+        else:
+            verdicts.append(f"The adaptive policy ({name}) does not beat the best static "
+                            f"gains ({best}): its mean window penalty is {-100 * gain:.2f} % "
+                            f"higher.")
+        own = comparison.adaptation_gain(name)
+        verdicts.append(
+            f"Against its own typical gains held constant (the control row), adapting "
+            f"{'lowers' if own > 0 else 'raises'} the penalty by {abs(100 * own):.2f} %"
+            f"{'' if own > 0 else ' (adaptation itself does not pay here)'}.")
+    return " ".join(verdicts) or "No adaptive policy in this comparison."
+
+
+def adaptive_caption(comparison: Comparison) -> str:
+    n, duration = comparison.adaptive_test
+    timesteps = {name: comparison.runs[name][0].result.info.get("timesteps")
+                 for name in comparison.policy_names}
+    trained = "; ".join(f"{name} trained on {t} windows per seed"
+                        for name, t in timesteps.items() if t)
+    return (f"Held-out changing drives: {n} AdaptiveGain-v0 drives x {duration:g} s (speed "
+            f"and road class change every 5-15 s; seeds derived from test seed "
+            f"{comparison.settings.test_seed}, never used in training). Static gains run as "
+            f"constant policies, policies adapt every 1 s window. Mean window penalty "
+            f"(causal high-pass, each window normalised by its own true power) and relative "
+            f"RMS error over every window of every drive, mean over seeds"
+            f"{'; ' + trained if trained else ''}. " + adaptive_verdict(comparison))
+
+
+def caption(comparison: Comparison) -> str:
+    s = comparison.settings
+    return (f"Training: {s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
+            f"{s.train_seed}), sensors {s.sensors}; test: {s.n_test_roads} held-out drives "
+            f"(seed {s.test_seed}). Budget {comparison.budget} penalty evaluations, seeds "
+            f"{', '.join(map(str, comparison.seeds))}. Test metrics are means over seeds; "
+            f"gains are those of each optimiser's best training run. 'evals to "
+            f"{NEAR_BEST:.0%}': median over seeds of the evaluations needed to come within "
+            f"{NEAR_BEST:.0%} of the best training penalty of any run "
+            f"({comparison.best_training_penalty:.6g}), with how many seeds got there "
+            f"(likewise for {VERY_NEAR_BEST:.1%}). "
+            f"Winner (lowest mean test penalty): {comparison.winner}. 'IRI err %': mean "
+            f"relative error of the IRI (ASTM E1926) of the high-passed recovered road."
+            + (f" {REFERENCE_NAME}: the Kalman RTS smoother on the quarter car with an ISO "
+               f"8608-shaped road state, told each drive's class, speed and noise, on the "
+               f"same test drives: the best linear estimator, for reference."
+               if comparison.reference is not None else "")
+            + (f" Rows of {', '.join(comparison.policy_names)}: the policy's typical static "
+               f"gains (its gain file's starting gains; evaluations are of those only, "
+               f"training is counted in windows); the adaptive policy is scored in the second "
+               f"table." if comparison.policy_names else ""))
+
