@@ -171,9 +171,9 @@ def test_state_of_another_gain_file_is_refused(tmp_path, drive):
     state = recoverer.state_dict()
     with pytest.raises(ValueError, match="saved with another gain file"):
         StreamingRecoverer.from_state(GAIN_FILES["causal"], state)
-    with pytest.raises(ValueError, match="not a road-env-runtime-state version 1"):
+    with pytest.raises(ValueError, match="not a road-env-runtime-state file of version 1 or 2"):
         StreamingRecoverer.from_state(GAIN_FILES["linear-phase"], state | {"version": 7})
-    with pytest.raises(ValueError, match="malformed state"):
+    with pytest.raises(ValueError, match=r"state: missing field\(s\) 'times'"):
         StreamingRecoverer.from_state(GAIN_FILES["linear-phase"],
                                       {k: v for k, v in state.items() if k != "times"})
 

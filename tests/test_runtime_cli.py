@@ -88,8 +88,10 @@ def run_main(tmp_path, text, *options):
 
 @pytest.mark.parametrize(("bad_line", "problem"), [
     ("0.5,note,1.0\n", "3 fields, the header has 4"),
-    ("0.5,note,x,1.0\n", "a field is not a number"),
+    ("0.5,note,x,1.0\n", "unsprung_accel is not a number: 'x'"),
+    ("0.5,note,,1.0\n", "unsprung_accel is empty"),
     ("0.5,note,nan,1.0\n", "unsprung_accel is nan"),
+    ("2.0,note,1.0,1e308\n", "sprung_accel is 1e+308 m/s^2, beyond the physical bound"),
     ("0.4,note,1.0,1.0\n", "time 0.4 s does not advance from 1.995 s"),
 ])
 def test_bad_line_stops_and_keeps_what_was_produced(tmp_path, capsys, stream, gains_path,
@@ -98,11 +100,15 @@ def test_bad_line_stops_and_keeps_what_was_produced(tmp_path, capsys, stream, ga
     status, out = run_main(tmp_path, csv_text(accel, times, {400: bad_line}),
                            "--gains", str(gains_path), "--block-rows", "150")
     assert status == 3
-    assert f"line 402: {problem}" in capsys.readouterr().err  # header is line 1
+    err = capsys.readouterr().err
+    assert f"in.csv: line 402: {problem}" in err  # header is line 1
+    assert "the last 120 completed by holding the last value" in err
     produced = read_output(out)
+    # Every row of the 400 good samples, the 120 the filter held completed as at an end.
+    np.testing.assert_allclose(produced, expected_rows(gains_path, accel[:400], times[:400]),
+                               rtol=0, atol=1e-12)
     clean = expected_rows(gains_path, accel, times)
-    assert produced.shape[0] == 400 - 120  # every row the 400 good samples completed
-    np.testing.assert_allclose(produced, clean[:280], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(produced[:280], clean[:280], rtol=0, atol=1e-12)
 
 
 def test_hold_mode_repairs_lines(tmp_path, capsys, stream, gains_path):

@@ -5,41 +5,73 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import os
+import stat
 import sys
+import tempfile
 from collections.abc import Iterator
 from typing import TextIO
 
 import numpy as np
 
 from road_env.gainfile import read_gain_file
-from road_env.runtime.recoverer import BadSampleError, StreamingRecoverer
+from road_env.runtime.recoverer import (
+    DEFAULT_MAX_ACCEL,
+    DEFAULT_MAX_GAP_S,
+    BadSampleError,
+    StreamingRecoverer,
+)
 
 DESCRIPTION = """\
 Recover the road profile from a stream of accelerometer samples, with the gains, vehicle
 model, sample rate and high-pass of a gain file (road_env.gainfile). Reads and writes in
 blocks: works on pipes and on files larger than memory.
 
-input CSV: a header line, then one sample per line. Columns (by name, any order; other
-  columns are ignored):
+input CSV: UTF-8 (a byte-order mark is allowed), a header line, then one sample per line.
+  Columns (by name, any order; other columns are ignored):
     time            s, advancing by 1 / sample_rate_hz of the gain file (+- --rate-tolerance)
     sprung_accel    m/s^2, if the gain file's sensor set is "sprung" or "both"
     unsprung_accel  m/s^2, if it is "unsprung" or "both"
-    speed           m/s, only for gain files with an adaptive policy
+    speed           m/s, only for gain files with an adaptive policy (ignored otherwise)
 output CSV: header "time,road", then one row per road sample: time (s) is the time of the
   road sample the row describes, road (m) its high-passed elevation; numbers in the
-  shortest form that reads back exactly. In the default
+  shortest form that reads back exactly; every row finite. In the default
   linear-phase mode the row for time t is written once the input reaches
   t + latency (the gain file's filter.latency_samples / sample_rate_hz); at the end of
   the input the last rows are completed by holding the last recovered value. In causal
-  mode every input line gives its row at once.
+  mode every input line gives its row at once. --output FILE is written to a temporary
+  file beside FILE and moved into place when the run ends (status 0 or 3): an existing
+  FILE is untouched by a run that fails on its arguments, header or I/O. Standard output
+  gets nothing before the header and the first block of lines were read and checked.
 
-bad samples (an empty, non-numeric, NaN or infinite value, a line with the wrong number of
-  fields, time not advancing by one sample interval): by default the runtime writes every
-  row produced before the bad line, reports the line on stderr and exits with status 3.
-  With --on-bad hold it repairs the sample (last good value of each column, expected time)
-  and reports the count of repaired samples on stderr at the end.
+bad samples: an empty, non-numeric (or not UTF-8), NaN or infinite value; an acceleration
+  beyond +-max-accel (a physical bound, 1000 m/s^2 by default, about 100 g); a speed
+  outside 0..400 m/s; a line with the wrong number of fields; a time not advancing by one
+  sample interval. By default (--on-bad raise) the runtime writes every row produced
+  before the bad line, reports the line (file, line number, column) on stderr and exits
+  with status 3. The rows the linear-phase filter still holds are then completed as at
+  the end of a stream, or, with --save-state, kept in the saved state instead: fix the
+  line and run again with --resume STATE on the header plus the lines from the bad one
+  on, and the two outputs together are exactly those of one run on the fixed input.
+  With --on-bad hold the runtime repairs and counts (summary on stderr, per kind):
+    a bad value                 the last good value of its column ("held values")
+    a time repeating the last   the line is dropped ("dropped duplicates")
+    a gap of whole intervals    filled at the expected clock with the held values, up to
+                                --max-gap seconds ("filled samples" in "filled gaps"),
+                                then on at the input's own times
+    any other bad time          the expected time ("replaced times")
+  but a clock that does not match the gain file's rate (4 lines in a row needing a time
+  repair) is refused with status 3, not repaired line by line.
 
-exit status: 0 done; 2 bad arguments, gain file or header; 3 bad sample.
+exit status:
+  0  done
+  2  bad arguments or files: options, a missing or unreadable --input, an --output
+     directory that does not exist, --input and --output the same file, a bad gain
+     file or state file (the message names the file and the field), a bad header
+  3  bad data: a bad line (the message names the file, the line and the column)
+  4  I/O error while reading or writing (a full disk, /dev/full); a closed output pipe
+     (as with | head) ends quietly, without a message
+  130 interrupted (Ctrl-C)
 """
 
 
@@ -59,16 +91,24 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--rate-tolerance", type=float, default=0.01, metavar="FRACTION",
                         help="relative tolerance on each time step against 1 / sample rate "
                              "(default 0.01)")
+    parser.add_argument("--max-accel", type=float, default=DEFAULT_MAX_ACCEL, metavar="M/S2",
+                        help="physical bound on |acceleration|: a larger value is a bad "
+                             f"sample, like NaN (default {DEFAULT_MAX_ACCEL:g} m/s^2)")
+    parser.add_argument("--max-gap", type=float, default=DEFAULT_MAX_GAP_S, metavar="SECONDS",
+                        help="longest gap in the input's times that --on-bad hold fills "
+                             f"(default {DEFAULT_MAX_GAP_S:g} s)")
     parser.add_argument("--block-rows", type=int, default=65536, metavar="N",
                         help="lines read and processed per block (default 65536)")
     parser.add_argument("--resume", metavar="STATE",
                         help="continue a stream from a state saved with --save-state: the "
                              "input (with its header line) holds the samples after the saved "
                              "ones; the output gets no header, so it can be appended to the "
-                             "first run's; the saved --on-bad and --rate-tolerance apply")
+                             "first run's; the saved --on-bad, --rate-tolerance, --max-accel "
+                             "and --max-gap apply")
     parser.add_argument("--save-state", metavar="STATE",
-                        help="at the end of the input save the state (JSON, atomic) instead "
-                             "of completing the last rows, so a later run can --resume")
+                        help="at the end of the input, or at a bad line (status 3), save the "
+                             "state (JSON, atomic) instead of completing the last rows, so a "
+                             "later run can --resume")
     parser.add_argument("--quiet", action="store_true", help="no summary on stderr")
     return parser
 
@@ -86,13 +126,15 @@ def read_blocks(stream: TextIO, block_rows: int) -> Iterator[list[str]]:
 
 
 def parse_block(lines: list[str], columns: list[int], n_fields: int, first_line: int,
-                strict: bool) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
+                strict: bool, names: list[str] | None = None
+                ) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
     """Numbers of the wanted ``columns`` of CSV ``lines``.
 
     Fast path: one ``numpy.loadtxt`` call when every line has ``n_fields`` fields. Otherwise
     line by line: blank lines are skipped, a bad line becomes a row of NaN (the recoverer
     holds or rejects it) and is reported in ``problems`` (line number to problem); with
-    ``strict`` parsing stops at the first bad line.
+    ``strict`` parsing stops at the first bad line. ``names`` (of ``columns``) name the
+    column of a value that is not a number.
 
     Returns
     -------
@@ -124,7 +166,7 @@ def parse_block(lines: list[str], columns: list[int], n_fields: int, first_line:
             try:
                 row = [float(fields[c]) for c in columns]
             except ValueError:
-                problems[first_line + k] = "a field is not a number"
+                problems[first_line + k] = _not_a_number(fields, columns, names)
         rows.append(row)
         numbers.append(first_line + k)
         if strict and problems:
@@ -133,79 +175,311 @@ def parse_block(lines: list[str], columns: list[int], n_fields: int, first_line:
     return values, np.array(numbers, dtype=int), problems
 
 
+def _not_a_number(fields: list[str], columns: list[int], names: list[str] | None) -> str:
+    """Which wanted field of a line is not a number, and what it holds."""
+    for position, column in enumerate(columns):
+        text = fields[column]
+        try:
+            float(text)
+        except ValueError:
+            name = names[position] if names else f"field {column + 1}"
+            if not text.strip():
+                return f"{name} is empty"
+            # Bytes that are not UTF-8 arrive as surrogates: show them as bytes.
+            shown = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+            if len(shown) > 40:
+                shown = shown[:37] + "..."
+            suffix = " (bytes that are not UTF-8)" if shown != text else ""
+            return f"{name} is not a number: {shown!r}{suffix}"
+    return "a field is not a number"
+
+
 def write_rows(stream: TextIO, rows: np.ndarray) -> None:
     """``time,road`` lines, each number the shortest text that reads back exactly (repr)."""
     if rows.shape[0]:
         stream.write(("%r,%r\n" * rows.shape[0]) % tuple(rows.ravel().tolist()))
 
 
+class UsageError(Exception):
+    """A bad argument or file: exit status 2."""
+
+
+class _Output:
+    """Where the rows go: a temporary file beside ``--output`` moved into place at the end,
+    or standard output (or a device or pipe named by ``--output``) written directly, with
+    nothing written before :meth:`start` (the header) and the first rows."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.stream: TextIO | None = None
+        self._temporary: str | None = None
+        self._pending = ""
+        self._mode: int | None = None
+        if name == "-":
+            self.path = None
+            return
+        self.path = os.path.abspath(name)
+        if os.path.isdir(self.path):
+            raise UsageError(f"--output {name}: is a directory")
+        directory = os.path.dirname(self.path)
+        if not os.path.isdir(directory):
+            raise UsageError(f"--output {name}: the directory {directory} does not exist")
+        exists = os.path.exists(self.path)
+        self.replace = not exists or stat.S_ISREG(os.stat(self.path).st_mode)
+        if self.replace and not os.access(directory, os.W_OK):
+            raise UsageError(f"--output {name}: cannot write in {directory}")
+        if exists and self.replace:
+            self._mode = stat.S_IMODE(os.stat(self.path).st_mode)
+
+    def open(self) -> None:
+        """Create the temporary file (or open the device); nothing of the target changes."""
+        if self.path is None:
+            self.stream = sys.stdout
+            return
+        try:
+            if self.replace:
+                handle, self._temporary = tempfile.mkstemp(
+                    dir=os.path.dirname(self.path), prefix=f".{os.path.basename(self.path)}.",
+                    suffix=".tmp")
+                self.stream = os.fdopen(handle, "w", encoding="utf-8", newline="")
+            else:
+                self.stream = open(self.path, "w", encoding="utf-8", newline="")
+        except OSError as error:
+            raise UsageError(f"--output {self.name}: cannot write: {error.strerror}") from None
+
+    def write_header(self, text: str) -> None:
+        self._pending = text  # written with the first rows
+
+    def write(self, rows: np.ndarray) -> None:
+        if self._pending:
+            self.stream.write(self._pending)
+            self._pending = ""
+        write_rows(self.stream, rows)
+
+    def commit(self) -> None:
+        """Flush, and move the temporary file into place."""
+        if self._pending:
+            self.stream.write(self._pending)
+            self._pending = ""
+        self.stream.flush()
+        if self._temporary is None:
+            return
+        os.fsync(self.stream.fileno())
+        os.chmod(self._temporary, self._mode if self._mode is not None else _new_file_mode())
+        self.stream.close()
+        os.replace(self._temporary, self.path)
+        self._temporary = None
+
+    def discard(self) -> None:
+        """Remove the temporary file, leaving the target as it was."""
+        if self._temporary is not None:
+            try:
+                self.stream.close()
+            except OSError:
+                pass
+            try:
+                os.unlink(self._temporary)
+            except OSError:
+                pass
+            self._temporary = None
+        elif self.stream is not None and self.stream is not sys.stdout:
+            try:
+                self.stream.close()
+            except OSError:
+                pass
+
+
+def _new_file_mode() -> int:
+    """The mode ``open()`` would give a new file: 0o666 less the umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def _check_paths(args: argparse.Namespace) -> None:
+    """Refuse, before anything is opened, runs that would overwrite what they read."""
+    reads = [("--gains", args.gains), ("--input", args.input), ("--resume", args.resume)]
+    writes = [("--output", args.output), ("--save-state", args.save_state)]
+    for write_flag, target in writes:
+        if target in (None, "-"):
+            continue
+        for read_flag, source in reads:
+            if source in (None, "-"):
+                continue
+            if (write_flag, read_flag) == ("--save-state", "--resume"):
+                continue  # saving where the state was read from is an atomic update
+            if _same_file(target, source):
+                raise UsageError(f"{write_flag} {target} is the same file as {read_flag} "
+                                 f"{source}: refused (it would destroy what is read)")
+    if (args.output not in (None, "-") and args.save_state
+            and _same_file(args.output, args.save_state)):
+        raise UsageError(f"--output and --save-state are the same file {args.output}")
+    if args.input != "-" and args.output == "-":
+        try:  # `--input X >> X` would read its own output forever
+            if os.path.samestat(os.fstat(sys.stdout.fileno()), os.stat(args.input)):
+                raise UsageError(f"standard output is the --input file {args.input}: refused")
+        except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+            pass
+
+
+def _open_input(name: str) -> TextIO:
+    """The input as text: UTF-8 (BOM skipped); undecodable bytes kept as surrogates, so
+    that they make a bad value on their line rather than a failure of the whole read."""
+    options = {"encoding": "utf-8-sig", "errors": "surrogateescape", "newline": ""}
+    if name == "-":
+        buffer = getattr(sys.stdin, "buffer", None)
+        return sys.stdin if buffer is None else io.TextIOWrapper(buffer, **options)
+    try:
+        return open(name, **options)
+    except OSError as error:
+        raise UsageError(f"--input {name}: cannot open: {error.strerror}") from None
+
+
+def _error(message: str) -> None:
+    try:
+        print(f"error: {message}", file=sys.stderr)
+    except OSError:  # stderr gone too: the status says it
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit status (documented in ``--help``)."""
     args = build_parser().parse_args(argv)
-    if args.block_rows < 1:
-        print("error: --block-rows must be at least 1", file=sys.stderr)
-        return 2
+    output = None
+    source = None
     try:
-        gain_file = read_gain_file(args.gains)
-        if args.resume:
-            recoverer = StreamingRecoverer.from_state(gain_file, args.resume)
-        else:
-            recoverer = StreamingRecoverer(gain_file, on_bad=args.on_bad,
-                                           rate_tolerance=args.rate_tolerance)
-    except (OSError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        if args.block_rows < 1:
+            raise UsageError("--block-rows must be at least 1")
+        _check_paths(args)
+        try:
+            gain_file = read_gain_file(args.gains)
+        except OSError as error:
+            raise UsageError(f"--gains {args.gains}: cannot read: {error.strerror}") from None
+        try:
+            if args.resume:
+                recoverer = StreamingRecoverer.from_state(gain_file, args.resume)
+            else:
+                recoverer = StreamingRecoverer(
+                    gain_file, on_bad=args.on_bad, rate_tolerance=args.rate_tolerance,
+                    max_accel=args.max_accel, max_gap_s=args.max_gap)
+        except OSError as error:
+            raise UsageError(f"--resume {args.resume}: cannot read: {error.strerror}") from None
+        output = _Output(args.output)
+        source = _open_input(args.input)
+        status = _run(recoverer, source, output, args)
+        output.commit()
+        return status
+    except (UsageError, ValueError) as error:
+        _error(str(error))
         return 2
-    source = sys.stdin if args.input == "-" else open(args.input, newline="")
-    sink = sys.stdout if args.output == "-" else open(args.output, "w", newline="")
-    try:
-        return _run(recoverer, source, sink, args)
+    except BrokenPipeError:
+        # The reader went away (| head): no message, and no complaint at exit either.
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError, io.UnsupportedOperation):
+            pass
+        return 4
+    except OSError as error:
+        where = error.filename or (args.output if output is not None and output.stream
+                                   else args.input)
+        _error(f"{where}: {error.strerror or error}")
+        return 4
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
     finally:
-        if source is not sys.stdin:
-            source.close()
-        if sink is not sys.stdout:
-            sink.close()
-        else:
-            sink.flush()
+        if output is not None:
+            output.discard()
+        if source is not None and source is not sys.stdin:
+            try:
+                if args.input == "-":
+                    source.detach()  # the wrapper goes, sys.stdin stays open
+                else:
+                    source.close()
+            except (OSError, ValueError):
+                pass
 
 
-def _run(recoverer: StreamingRecoverer, source: TextIO, sink: TextIO,
-         args: argparse.Namespace) -> int:
+def _read_header(source: TextIO, recoverer: StreamingRecoverer, name: str
+                 ) -> tuple[list[str], list[int]]:
     header_line = source.readline()
-    header = [name.strip() for name in next(csv.reader([header_line], skipinitialspace=True),
-                                             [])]
+    if not header_line:
+        raise UsageError(f"{name}: empty input, no header line")
+    header = [field.strip() for field in next(csv.reader([header_line],
+                                                         skipinitialspace=True), [])]
     wanted = ["time", *recoverer.columns] + (["speed"] if recoverer.policy is not None else [])
-    missing = [name for name in wanted if name not in header]
+    missing = [column for column in wanted if column not in header]
     if missing:
-        print(f"error: {args.input}: the header lacks column(s) {', '.join(missing)} "
-              f"(it has {', '.join(header) or 'nothing'})", file=sys.stderr)
-        return 2
-    columns = [header.index(name) for name in wanted]
+        shown = ", ".join(header) or "nothing"
+        if len(shown) > 200:
+            shown = shown[:197] + "..."
+        raise UsageError(f"{name}: line 1: the header lacks column(s) {', '.join(missing)} "
+                         f"(it has {shown})")
+    repeated = [column for column in wanted if header.count(column) > 1]
+    if repeated:
+        raise UsageError(f"{name}: line 1: column(s) {', '.join(repeated)} appear more than "
+                         "once in the header")
+    return header, [header.index(column) for column in wanted]
+
+
+def _run(recoverer: StreamingRecoverer, source: TextIO, output: _Output,
+         args: argparse.Namespace) -> int:
+    header, columns = _read_header(source, recoverer, args.input)
+    names = ["time", *recoverer.columns, "speed"]
     n_sensors = len(recoverer.columns)
     strict = recoverer.on_bad == "raise"
+    output.open()
     if not args.resume:
-        sink.write("time,road\n")
+        output.write_header("time,road\n")
     line_number = 2
     for lines in read_blocks(source, args.block_rows):
         values, numbers, problems = parse_block(lines, columns, len(header), line_number,
-                                                strict)
+                                                strict, names)
         speed = values[:, 1 + n_sensors] if recoverer.policy is not None else None
-        block_start = recoverer.n_samples
         try:
             rows = recoverer.push(values[:, 1:1 + n_sensors], values[:, 0], speed)
         except BadSampleError as error:
-            write_rows(sink, error.rows)
-            line = int(numbers[error.index - block_start])
+            output.write(error.rows)
+            line = int(numbers[error.position])
             detail = problems.get(line, error.reason)
-            print(f"error: {args.input}: line {line}: {detail}", file=sys.stderr)
-            sink.flush()
+            _error(f"{args.input}: line {line}: {detail}; {_stop(recoverer, output, args, line)}")
             return 3
-        write_rows(sink, rows)
+        except FloatingPointError as error:
+            _error(f"{args.input}: lines {line_number}-{line_number + len(lines) - 1}: {error}")
+            return 3
+        output.write(rows)
         line_number += len(lines)
     if args.save_state:
         recoverer.save_state(args.save_state)
     else:
-        write_rows(sink, recoverer.finish())
+        output.write(recoverer.finish())
     if not args.quiet:
         print(f"road_env.runtime: {recoverer.n_samples} samples in, {recoverer.n_rows} rows "
-              f"out, {recoverer.repaired} repaired, {recoverer.switches} gain switches, "
+              f"out, {recoverer.repair_summary()}, {recoverer.switches} gain switches, "
               f"latency {recoverer.latency_s:g} s", file=sys.stderr)
     return 0
+
+
+def _stop(recoverer: StreamingRecoverer, output: _Output, args: argparse.Namespace,
+          line: int) -> str:
+    """At a bad line: save the state or complete the held rows; say which."""
+    if args.save_state:
+        recoverer.save_state(args.save_state)
+        return (f"stopped; {recoverer.n_rows} rows written, the state up to line {line - 1} "
+                f"saved to {args.save_state}: fix line {line}, then --resume "
+                f"{args.save_state} with the header and the lines from {line} on")
+    held = recoverer.finish()
+    output.write(held)
+    if held.shape[0]:
+        return (f"stopped; {recoverer.n_rows} rows written, the last {held.shape[0]} "
+                "completed by holding the last value, as at the end of a stream "
+                "(--save-state keeps them for a --resume instead)")
+    return f"stopped; {recoverer.n_rows} rows written"

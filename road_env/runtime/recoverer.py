@@ -2,7 +2,9 @@
 
 Pipeline per sample ``k`` (time ``t[k]``, accelerations ``r[k]``, speed ``v[k]``):
 
-1. checks (finite values, time step ``1 / sample_rate_hz`` within ``rate_tolerance``);
+1. checks: every acceleration finite and within ``max_accel`` (1000 m/s^2 by default: a
+   physical bound, beyond it a sample is bad like NaN), the speed within 0..400 m/s, the
+   time within +-1e10 s and advancing by ``1 / sample_rate_hz`` within ``rate_tolerance``;
 2. the exact first-order-hold observer from the gain file, from rest, exactly as the
    offline :meth:`road_env.RecoveryObserver.recover` (same discretisation, carried state);
 3. the high-pass of the file's ``filter.mode``: ``"linear-phase"`` (the zero-phase
@@ -15,6 +17,9 @@ Pipeline per sample ``k`` (time ``t[k]``, accelerations ``r[k]``, speed ``v[k]``
 
 Every output row is ``(time, road)``: the time of the road sample it describes and its
 elevation in metres. The output does not depend on how the stream is cut into chunks.
+Every output row is finite: the input bounds, the stable observer and the validated state
+keep the arithmetic far from overflow, and a last check refuses a non-finite row rather
+than write it.
 """
 
 from __future__ import annotations
@@ -23,7 +28,6 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -37,8 +41,23 @@ from road_env.runtime.stream_filters import StreamingFIR, StreamingSOS
 __all__ = ["STATE_FORMAT", "STATE_VERSION", "BadSampleError", "StreamingRecoverer"]
 
 STATE_FORMAT = "road-env-runtime-state"
-STATE_VERSION = 1
+STATE_VERSION = 2
+#: State versions :meth:`StreamingRecoverer.from_state` reads (1: before the repair counts).
+STATE_VERSIONS = (1, 2)
 BAD_SAMPLE_MODES = ("raise", "hold")
+#: Default physical bound on |acceleration| (m/s^2): about 100 g, beyond any wheel or body.
+DEFAULT_MAX_ACCEL = 1000.0
+#: Bound on the speed column (m/s): beyond the land speed record.
+MAX_SPEED = 400.0
+#: Bound on |time| (s): Unix times fit, with the clock's resolution well below 1 ms.
+MAX_TIME = 1e10
+#: Default longest gap (s) that hold mode fills.
+DEFAULT_MAX_GAP_S = 10.0
+#: Consecutive samples with a repaired time after which hold mode refuses the clock.
+CLOCK_RUN = 4
+#: Kinds of repair in hold mode, as counted in :attr:`StreamingRecoverer.repairs`.
+REPAIR_KINDS = ("held_values", "replaced_times", "dropped_duplicates", "filled_samples",
+                "filled_gaps")
 #: Samples per piece of the observer's block recursion: small enough to stay in cache and
 #: for OpenBLAS to keep its matrix products on one thread (with 65536, it threads them and
 #: a busy machine runs four times slower), large enough to amortise the calls.
@@ -60,13 +79,18 @@ class BadSampleError(ValueError):
         Position of the bad sample in the whole stream (0-based).
     reason : str
         What is wrong with it.
+    position : int or None
+        Its row in the arrays given to the :meth:`StreamingRecoverer.push` that raised
+        (differs from ``index`` once hold mode dropped or filled samples).
     """
 
-    def __init__(self, index: int, reason: str, rows: np.ndarray) -> None:
+    def __init__(self, index: int, reason: str, rows: np.ndarray,
+                 position: int | None = None) -> None:
         super().__init__(f"bad sample {index}: {reason}")
         self.index = index
         self.reason = reason
         self.rows = rows
+        self.position = position
 
 
 @dataclass
@@ -103,16 +127,34 @@ class StreamingRecoverer:
         Gains, vehicle model, sample rate, high-pass and (optionally) adaptive policy.
     on_bad : {"raise", "hold"}
         ``"raise"`` (default): a bad sample raises :class:`BadSampleError` after the good
-        samples before it were processed (their rows are in the error). ``"hold"``: a bad
-        value is replaced by the last good value of its column (0 before the first; the
-        observer starts at rest), a bad time by the previous time plus ``1 / fs``, and
-        :attr:`repaired` counts the repaired samples. (A non-finite time on the stream's
-        very first sample has nothing to hold and raises. A clock that jumps for good
-        makes every later sample a repaired one: the count shows it.)
+        samples before it were processed (their rows are in the error). ``"hold"``: the
+        sample is repaired and counted in :attr:`repairs` (per kind) and :attr:`repaired`:
+
+        * a bad value (non-finite, beyond ``max_accel``, a speed outside 0..400 m/s) takes
+          the last good value of its column (0 before the first; the observer starts at
+          rest): ``held_values``;
+        * a time repeating the previous one (within ``rate_tolerance`` of a sample
+          interval): the line is dropped, ``dropped_duplicates``;
+        * a time a whole number ``k >= 2`` of intervals on (within the tolerance), up to
+          ``max_gap_s``: the ``k - 1`` missing samples are filled at the expected clock with
+          the held values (``filled_samples``, ``filled_gaps``), then the stream goes on at
+          the input's own times;
+        * any other bad time (non-finite, backwards, off the clock, a longer jump): the
+          expected time, previous plus ``1 / fs``: ``replaced_times``.
+
+        The clock itself is never repaired line by line: after ``CLOCK_RUN`` (4) samples
+        in a row whose time needed repair (another sample rate, a clock that jumped for
+        good) a :class:`BadSampleError` is raised in hold mode too. So is a non-finite time
+        on the stream's very first sample (nothing to hold).
     rate_tolerance : float
         Relative tolerance on the time step: each ``t[k] - t[k-1]`` must lie within
         ``(1 +- rate_tolerance) / sample_rate_hz``. 1 % by default. Steps outside (time
         going backwards or standing still, gaps, another sample rate) are bad samples.
+    max_accel : float
+        Physical bound on |acceleration| in m/s^2 (default 1000, about 100 g): a larger
+        value is a bad sample, like NaN.
+    max_gap_s : float
+        Longest gap hold mode fills, in seconds (default 10).
 
     Notes
     -----
@@ -122,18 +164,29 @@ class StreamingRecoverer:
     """
 
     def __init__(self, gain_file: GainFile, *, on_bad: str = "raise",
-                 rate_tolerance: float = 0.01) -> None:
+                 rate_tolerance: float = 0.01, max_accel: float = DEFAULT_MAX_ACCEL,
+                 max_gap_s: float = DEFAULT_MAX_GAP_S) -> None:
         if on_bad not in BAD_SAMPLE_MODES:
             raise ValueError(f"on_bad must be one of {list(BAD_SAMPLE_MODES)}, got {on_bad!r}")
-        if not (math.isfinite(rate_tolerance) and 0 < rate_tolerance < 1):
-            raise ValueError(f"rate_tolerance must be in (0, 1), got {rate_tolerance!r}")
+        if not (isinstance(rate_tolerance, (int, float)) and math.isfinite(rate_tolerance)
+                and 0 < rate_tolerance < 0.5):
+            raise ValueError(f"rate_tolerance must be in (0, 0.5), got {rate_tolerance!r}")
+        if not (isinstance(max_accel, (int, float)) and math.isfinite(max_accel)
+                and 0 < max_accel <= 1e9):
+            raise ValueError(f"max_accel must be in (0, 1e9] m/s^2, got {max_accel!r}")
+        if not (isinstance(max_gap_s, (int, float)) and math.isfinite(max_gap_s)
+                and 0 <= max_gap_s <= 3600):
+            raise ValueError(f"max_gap_s must be in [0, 3600] s, got {max_gap_s!r}")
         self.gain_file = gain_file
         self.on_bad = on_bad
         self.rate_tolerance = float(rate_tolerance)
+        self.max_accel = float(max_accel)
+        self.max_gap_s = float(max_gap_s)
         self.fs = gain_file.sample_rate_hz
         self.dt = 1.0 / self.fs
         self._dt_low = self.dt * (1.0 - rate_tolerance)
         self._dt_high = self.dt * (1.0 + rate_tolerance)
+        self._max_gap_samples = int(self.max_gap_s * self.fs)
         self.columns = gain_file.sensor_columns
         self.n_sensors = len(self.columns)
         self.policy = gain_file.policy
@@ -161,6 +214,8 @@ class StreamingRecoverer:
         self.n_samples = 0
         self.n_rows = 0
         self.repaired = 0
+        self.repairs = dict.fromkeys(REPAIR_KINDS, 0)
+        self._clock_run = 0
         self.switches = 0
         self.rejected_switches = 0
         self._t_last: float | None = None
@@ -196,7 +251,8 @@ class StreamingRecoverer:
             (from 0) at ``1 / sample_rate_hz``.
         speed : array_like, optional
             ``(n,)`` vehicle speed in m/s; required when the gain file holds a policy
-            (the features use the window's mean speed), ignored otherwise.
+            (the features use the window's mean speed), ignored (not even read)
+            otherwise.
 
         Returns
         -------
@@ -206,7 +262,8 @@ class StreamingRecoverer:
         Raises
         ------
         BadSampleError
-            For a bad sample when ``on_bad="raise"``.
+            For a bad sample when ``on_bad="raise"``, and in hold mode for a clock that
+            does not match the sample rate (see the class docstring).
         ValueError
             For arrays of the wrong shape (always), or a missing speed.
         """
@@ -225,26 +282,41 @@ class StreamingRecoverer:
             if times.shape != (n,):
                 raise ValueError(f"times must have {n} entries (one per sample), "
                                  f"got {times.shape}")
-        if self.policy is not None:
+        if self.policy is None:
+            speed = None  # documented as ignored: never checked, never a reason to refuse
+        else:
             if speed is None:
                 raise ValueError("this gain file holds an adaptive policy: pass the speed "
                                  "(m/s) of every sample")
             speed = np.asarray(speed, dtype=float).reshape(-1)
             if speed.shape != (n,):
-                raise ValueError(f"speed must have {n} entries, got {speed.shape}")
+                raise ValueError(f"speed must have {n} entries (one per sample), "
+                                 f"got {speed.shape}")
         if n == 1:
-            return self._push_one(accel[0].tolist(), float(times[0]),
+            rows = self._push_one(accel[0].tolist(), float(times[0]),
                                   None if speed is None else float(speed[0]))
+            if rows is not None:
+                return rows
         if n == 0:
             return _EMPTY.copy()
-        bad = self._first_bad(accel, times, speed)
-        if bad is not None:
-            if self.on_bad == "raise":
-                rows = self._process(accel[:bad], times[:bad], _head(speed, bad))
-                raise BadSampleError(self.n_samples, self._reason(
-                    accel[bad], times[bad], None if speed is None else speed[bad]), rows)
-            accel, times, speed = self._repair(accel, times, speed, bad)
-        return self._process(accel, times, speed)
+        bad = self._first_bad(accel, times, speed, self._t_last)
+        if bad is None:
+            self._clock_run = 0
+            return self._process(accel, times, speed)
+        if bad > 0:
+            self._clock_run = 0
+        if self.on_bad == "raise":
+            rows = self._process(accel[:bad], times[:bad], _head(speed, bad))
+            t_last = self._t_last
+            raise BadSampleError(self.n_samples, self._reason(
+                accel[bad], times[bad], None if speed is None else speed[bad], t_last),
+                rows, bad)
+        accel, times, speed, refusal = self._repair(accel, times, speed, bad)
+        rows = self._process(accel, times, speed)
+        if refusal is not None:
+            position, reason = refusal
+            raise BadSampleError(self.n_samples, reason, rows, position)
+        return rows
 
     def finish(self) -> np.ndarray:
         """End of stream: the last ``latency_samples`` rows, the input held at its end.
@@ -262,89 +334,172 @@ class StreamingRecoverer:
         count = min(latency, self.n_samples)
         times = self._ordered_times()[latency - count:]
         self.n_rows += count
-        return np.column_stack([times, filtered[latency - count:]])
+        return _checked(np.column_stack([times, filtered[latency - count:]]))
+
+    def repair_summary(self) -> str:
+        """The repairs in words, e.g. ``"3 repaired (2 held values, 1 dropped duplicate)"``."""
+        parts = [f"{count} {kind.replace('_', ' ')}" for kind, count in self.repairs.items()
+                 if count]
+        return f"{self.repaired} repaired" + (f" ({', '.join(parts)})" if parts else "")
 
     # -- checks and repairs --------------------------------------------------------------
-    def _first_bad(self, accel: np.ndarray, times: np.ndarray,
-                   speed: np.ndarray | None) -> int | None:
-        """Index of the first bad sample of a chunk, or None."""
-        # Fast path: one reduction each (a NaN poisons the sum and the min/max of steps).
-        steps = np.diff(times)
-        first_ok = self._t_last is None or (
-            self._dt_low <= times[0] - self._t_last <= self._dt_high)
-        if (first_ok and math.isfinite(times[0]) and math.isfinite(float(accel.sum()))
-                and steps.min() >= self._dt_low and steps.max() <= self._dt_high
-                and (speed is None or (math.isfinite(float(speed.sum()))
-                                       and speed.min() >= 0))):
+    def _first_bad(self, accel: np.ndarray, times: np.ndarray, speed: np.ndarray | None,
+                   t_last: float | None) -> int | None:
+        """Index of the first bad sample of a chunk (after ``t_last``), or None."""
+        if times.size == 0:
             return None
-        good = np.isfinite(accel).all(axis=1) & np.isfinite(times)
-        steps = np.diff(times, prepend=np.nan if self._t_last is None else self._t_last)
+        # Fast path: a few reductions (NaN fails every comparison).
+        bound = self.max_accel
+        steps = np.diff(times)
+        first_ok = t_last is None or (self._dt_low <= times[0] - t_last <= self._dt_high)
+        if (first_ok and abs(times[0]) <= MAX_TIME and accel.max() <= bound
+                and accel.min() >= -bound
+                and (steps.size == 0 or (steps.min() >= self._dt_low
+                                         and steps.max() <= self._dt_high))
+                and (speed is None or (speed.min() >= 0 and speed.max() <= MAX_SPEED))):
+            return None
+        good = (np.abs(accel) <= bound).all(axis=1) & (np.abs(times) <= MAX_TIME)
+        steps = np.diff(times, prepend=np.nan if t_last is None else t_last)
         ok_step = (steps >= self._dt_low) & (steps <= self._dt_high)
-        if self._t_last is None:
+        if t_last is None:
             ok_step[0] = True
         good &= ok_step
         if speed is not None:
-            good &= np.isfinite(speed) & (speed >= 0)
+            good &= (speed >= 0) & (speed <= MAX_SPEED)
         if good.all():
             return None
         return int(np.argmin(good))
 
+    def _bad_value(self, x: float) -> bool:
+        return not -self.max_accel <= x <= self.max_accel
+
     def _reason(self, values: np.ndarray, t: float, v: float | None,
-                t_last: float | None = None) -> str:
-        t_last = self._t_last if t_last is None else t_last
+                t_last: float | None) -> str:
+        """What is wrong with a sample, in words naming the column."""
         t = float(t)
         v = None if v is None else float(v)
         for name, value in zip(self.columns, np.asarray(values, dtype=float).tolist(),
                                strict=True):
             if not math.isfinite(value):
                 return f"{name} is {value}"
+            if self._bad_value(value):
+                return (f"{name} is {value!r} m/s^2, beyond the physical bound of "
+                        f"+-{self.max_accel:g} m/s^2 (max_accel, --max-accel)")
         if not math.isfinite(t):
             return f"time is {t}"
+        if abs(t) > MAX_TIME:
+            return f"time is {t!r} s, beyond +-{MAX_TIME:g} s"
         if t_last is not None:
             step = t - t_last
+            if abs(step) <= self.rate_tolerance * self.dt:
+                return f"time {t!r} s repeats the previous sample's {t_last!r} s"
             if step <= 0:
                 return f"time {t!r} s does not advance from {t_last!r} s"
             if not self._dt_low <= step <= self._dt_high:
+                k = round(step / self.dt)
+                if k >= 2 and abs(step - k * self.dt) <= self.rate_tolerance * self.dt:
+                    return (f"time jumps {step:.6g} s from {t_last!r} s: {k - 1} sample(s) "
+                            f"missing at the gain file's {self.fs:g} Hz")
                 return (f"time step {step:.6g} s disagrees with the gain file's "
                         f"{self.fs:g} Hz ({self.dt:.6g} s +- {self.rate_tolerance:.0%})")
-        if v is not None and not (math.isfinite(v) and v >= 0):
-            return f"speed is {v} (must be finite and >= 0 m/s)"
+        if v is not None and not 0 <= v <= MAX_SPEED:
+            return f"speed is {v!r} (must be finite and within 0..{MAX_SPEED:g} m/s)"
         return "bad sample"
 
     def _repair(self, accel: np.ndarray, times: np.ndarray, speed: np.ndarray | None,
-                first: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """Hold mode: replace bad values from ``first`` on, one sample at a time."""
-        accel, times = accel.copy(), times.copy()
-        speed = None if speed is None else speed.copy()
-        last = list(self._last_good) if first == 0 else accel[first - 1].tolist()
+                first: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None,
+                                     tuple[int, str] | None]:
+        """Hold mode: the chunk repaired from its sample ``first`` on.
+
+        Returns the repaired arrays (duplicates dropped, gaps filled: their length may
+        differ) up to a sample hold mode refuses, and ``(position, reason)`` of that sample
+        or None. Good stretches are copied whole; only bad samples take the Python loop.
+        """
+        n = accel.shape[0]
+        pieces_a, pieces_t = [accel[:first]], [times[:first]]
+        pieces_v = None if speed is None else [speed[:first]]
+        prev = (list(self._last_good) if first == 0 else accel[first - 1].tolist())
         t_last = self._t_last if first == 0 else float(times[first - 1])
         v_last = self._last_speed if (first == 0 or speed is None) else float(speed[first - 1])
-        for k in range(first, accel.shape[0]):
-            row, t = accel[k], float(times[k])
-            repaired = False
-            for j in range(self.n_sensors):
-                if math.isfinite(row[j]):
-                    last[j] = float(row[j])
-                else:
-                    row[j] = last[j]
-                    repaired = True
+        tolerance = self.rate_tolerance * self.dt
+        refusal = None
+        k = first
+        while k < n:
+            row, t = accel[k].tolist(), float(times[k])
+            v = None if speed is None else float(speed[k])
+            filled, time_repaired = 0, False
             if t_last is None:
-                if not math.isfinite(t):
-                    raise BadSampleError(self.n_samples + k, f"time is {t} at the stream's "
-                                         "start: nothing to hold", _EMPTY.copy())
-            elif not (math.isfinite(t) and self._dt_low <= t - t_last <= self._dt_high):
-                t = t_last + self.dt
-                times[k] = t
-                repaired = True
-            t_last = t
-            if speed is not None:
-                if math.isfinite(speed[k]) and speed[k] >= 0:
-                    v_last = float(speed[k])
+                if not abs(t) <= MAX_TIME:
+                    refusal = (k, f"time is {t!r} at the stream's start: nothing to hold")
+                    break
+            else:
+                step = t - t_last
+                if self._dt_low <= step <= self._dt_high:
+                    pass
+                elif abs(step) <= tolerance:  # a repeated line
+                    self.repairs["dropped_duplicates"] += 1
+                    self.repaired += 1
+                    k += 1
+                    continue
                 else:
-                    speed[k] = v_last
-                    repaired = True
-            self.repaired += repaired
-        return accel, times, speed
+                    steps = round(step / self.dt) if math.isfinite(step) else 0
+                    if (abs(t) <= MAX_TIME and 2 <= steps <= self._max_gap_samples + 1
+                            and abs(step - steps * self.dt) <= tolerance):
+                        filled = steps - 1
+                    else:
+                        t = t_last + self.dt
+                    time_repaired = True
+                if time_repaired:
+                    if self._clock_run + 1 >= CLOCK_RUN:
+                        refusal = (k, self._reason(accel[k], times[k], v, t_last)
+                                   + f", and so on {CLOCK_RUN} samples in a row: the input's "
+                                   "clock does not match the gain file's sample rate "
+                                   "(refused, not repaired line by line)")
+                        break
+                    self._clock_run += 1
+                else:
+                    self._clock_run = 0
+            held = False
+            for j, x in enumerate(row):
+                if self._bad_value(x):
+                    row[j] = prev[j]
+                    held = True
+            if v is not None and not 0 <= v <= MAX_SPEED:
+                v = v_last
+                held = True
+            if filled:
+                pieces_a.append(np.tile(prev, (filled, 1)))
+                pieces_t.append(t_last + self.dt * np.arange(1, filled + 1))
+                if pieces_v is not None:
+                    pieces_v.append(np.full(filled, v_last))
+                self.repairs["filled_samples"] += filled
+                self.repairs["filled_gaps"] += 1
+                self.repaired += filled
+            elif time_repaired:
+                self.repairs["replaced_times"] += 1
+            if held:
+                self.repairs["held_values"] += 1
+            self.repaired += held or (time_repaired and not filled)
+            pieces_a.append(np.array([row]))
+            pieces_t.append(np.array([t]))
+            if pieces_v is not None:
+                pieces_v.append(np.array([v]))
+            prev, t_last, v_last = row, t, v
+            k += 1
+            # Copy the good stretch that follows in one piece.
+            rest = self._first_bad(accel[k:], times[k:], _tail(speed, k), t_last)
+            stop = n if rest is None else k + rest
+            if stop > k:
+                pieces_a.append(accel[k:stop])
+                pieces_t.append(times[k:stop])
+                if pieces_v is not None:
+                    pieces_v.append(speed[k:stop])
+                prev, t_last = accel[stop - 1].tolist(), float(times[stop - 1])
+                v_last = v_last if speed is None else float(speed[stop - 1])
+                self._clock_run = 0
+                k = stop
+        return (np.concatenate(pieces_a), np.concatenate(pieces_t),
+                None if pieces_v is None else np.concatenate(pieces_v), refusal)
 
     # -- the pipeline --------------------------------------------------------------------
     def _process(self, accel: np.ndarray, times: np.ndarray, speed: np.ndarray | None
@@ -383,7 +538,7 @@ class StreamingRecoverer:
         if speed is not None:
             self._last_speed = float(speed[-1])
         filtered = self._filter.block(road)
-        return self._rows(times, filtered)
+        return _checked(self._rows(times, filtered))
 
     def _rows(self, times: np.ndarray, filtered: np.ndarray) -> np.ndarray:
         """Pair filter outputs with the times of the road samples they describe."""
@@ -408,22 +563,22 @@ class StreamingRecoverer:
         latency = self.latency_samples
         return self._times[self._time_pos:self._time_pos + latency]
 
-    def _push_one(self, values: list[float], t: float, v: float | None) -> np.ndarray:
-        """Lean path for one sample: Python floats and small vectors."""
+    def _push_one(self, values: list[float], t: float, v: float | None) -> np.ndarray | None:
+        """Lean path for one good sample: Python floats and small vectors.
+
+        Returns None, consuming nothing, for a sample that is not plainly good (the
+        chunk path checks, refuses or repairs it).
+        """
         t_last = self._t_last
-        ok = all(math.isfinite(x) for x in values) and math.isfinite(t)
+        bound = self.max_accel
+        ok = all(-bound <= x <= bound for x in values) and abs(t) <= MAX_TIME
         if ok and t_last is not None:
             ok = self._dt_low <= t - t_last <= self._dt_high
         if ok and v is not None:
-            ok = math.isfinite(v) and v >= 0
+            ok = 0 <= v <= MAX_SPEED
         if not ok:
-            if self.on_bad == "raise":
-                raise BadSampleError(self.n_samples, self._reason(np.array(values), t, v),
-                                     _EMPTY.copy())
-            accel, times, speed = self._repair(np.array([values]), np.array([t]),
-                                               None if v is None else np.array([v]), 0)
-            values, t = accel[0].tolist(), float(times[0])
-            v = None if speed is None else float(speed[0])
+            return None
+        self._clock_run = 0
         if self._pending is not None:
             self._switch(np.array(values))
         stage = self._observer
@@ -446,6 +601,8 @@ class StreamingRecoverer:
         self._t_last = t
         self._last_good = values
         filtered = self._filter.step(road)
+        if not math.isfinite(filtered):
+            raise FloatingPointError(_OVERFLOW)
         index = self.n_samples
         self.n_samples += 1
         latency = self.latency_samples
@@ -475,7 +632,7 @@ class StreamingRecoverer:
         gains = policy.gains(features)
         try:
             stage = _ObserverStage.build(self.gain_file, gains)
-        except ValueError:  # an unstable choice: keep the gains that work
+        except (ValueError, np.linalg.LinAlgError):  # unstable: keep the gains that work
             self.rejected_switches += 1
             return
         self._pending = stage
@@ -499,13 +656,15 @@ class StreamingRecoverer:
         """The whole streaming state as plain JSON data (format ``road-env-runtime-state``).
 
         Fields: ``format``, ``version``, ``gain_file_sha256`` (which gain file it belongs
-        to), ``on_bad``, ``rate_tolerance``, counters (``n_samples``, ``n_rows``,
-        ``repaired``, ``switches``, ``rejected_switches``), ``closed``, ``t_last`` (or
-        null), ``last_good``, ``last_speed``, ``road_last``, ``gains`` and
-        ``pending_gains`` (or null), ``observer_state`` (internal FOH state ``xi``),
-        ``filter_history`` (FIR: the last ``2 * latency`` recovered-road samples, oldest
-        first; causal: the sections' state), ``times`` (the last ``latency`` input
-        times), ``window_fill``, ``window_accel``, ``window_speed``.
+        to), the options ``on_bad``, ``rate_tolerance``, ``max_accel``, ``max_gap_s``,
+        counters (``n_samples``, ``n_rows``, ``repaired``, ``repairs`` per kind,
+        ``switches``, ``rejected_switches``), ``clock_run`` (samples in a row with a
+        repaired time), ``closed``, ``t_last`` (or null), ``last_good``, ``last_speed``,
+        ``road_last``, ``gains`` and ``pending_gains`` (or null), ``observer_state``
+        (internal FOH state ``xi``), ``filter_history`` (FIR: the last ``2 * latency``
+        recovered-road samples, oldest first; causal: the sections' state), ``times`` (the
+        last ``latency`` input times), ``window_fill``, ``window_accel``,
+        ``window_speed``. :meth:`from_state` checks every one (:mod:`road_env.runtime.state`).
         """
         return {
             "format": STATE_FORMAT,
@@ -513,9 +672,13 @@ class StreamingRecoverer:
             "gain_file_sha256": self.gain_file.fingerprint(),
             "on_bad": self.on_bad,
             "rate_tolerance": self.rate_tolerance,
+            "max_accel": self.max_accel,
+            "max_gap_s": self.max_gap_s,
             "n_samples": self.n_samples,
             "n_rows": self.n_rows,
             "repaired": self.repaired,
+            "repairs": dict(self.repairs),
+            "clock_run": self._clock_run,
             "switches": self.switches,
             "rejected_switches": self.rejected_switches,
             "closed": self.closed,
@@ -543,57 +706,60 @@ class StreamingRecoverer:
         """A recoverer that continues exactly where the saved one stopped.
 
         ``state`` is a :meth:`state_dict` or the path of a :meth:`save_state` file. It must
-        belong to ``gain_file`` (same fingerprint).
+        belong to ``gain_file`` (same fingerprint). Every field is validated (type, finite,
+        range, consistency with the gain file and the other fields); any problem is a
+        ValueError ``"<path>: <field>: <problem>"``.
         """
+        from road_env.runtime.state import load_state_file, validate_state
+
         where = "runtime state"
         if not isinstance(state, dict):
             where = str(state)
-            try:
-                state = json.loads(Path(state).read_text(encoding="utf-8"))
-            except json.JSONDecodeError as error:
-                raise ValueError(f"{where}: not valid JSON ({error})") from None
+            state = load_state_file(state, gain_file)
         try:
-            return cls._restore(gain_file, state)
-        except (KeyError, TypeError, IndexError) as error:
-            raise ValueError(f"{where}: malformed state ({error!r})") from None
+            clean = validate_state(state, gain_file)
+            return cls._restore(gain_file, clean)
         except ValueError as error:
             raise ValueError(f"{where}: {error}") from None
 
     @classmethod
     def _restore(cls, gain_file: GainFile, state: dict) -> StreamingRecoverer:
-        if state.get("format") != STATE_FORMAT or state.get("version") != STATE_VERSION:
-            raise ValueError(f"not a {STATE_FORMAT} version {STATE_VERSION} file "
-                             f"(format {state.get('format')!r}, version {state.get('version')!r})")
-        if state["gain_file_sha256"] != gain_file.fingerprint():
-            raise ValueError("the state was saved with another gain file")
-        self = cls(gain_file, on_bad=state["on_bad"], rate_tolerance=state["rate_tolerance"])
-        for name in ("n_samples", "n_rows", "repaired", "switches", "rejected_switches",
-                     "closed"):
+        """A recoverer from a state that :func:`~road_env.runtime.state.validate_state`
+        cleaned (every field present, typed, in range)."""
+        self = cls(gain_file, on_bad=state["on_bad"], rate_tolerance=state["rate_tolerance"],
+                   max_accel=state["max_accel"], max_gap_s=state["max_gap_s"])
+        for name in ("n_samples", "n_rows", "repaired", "switches", "rejected_switches"):
             setattr(self, name, state[name])
+        self.repairs = dict(state["repairs"])
+        self._clock_run = state["clock_run"]
         self._t_last = state["t_last"]
-        self._last_good = [float(x) for x in state["last_good"]]
-        self._last_speed = float(state["last_speed"])
-        self._road_last = float(state["road_last"])
-        self._observer = _ObserverStage.build(gain_file, np.array(state["gains"], dtype=float))
+        self._last_good = list(state["last_good"])
+        self._last_speed = state["last_speed"]
+        self._road_last = state["road_last"]
+        self._observer = _ObserverStage.build(gain_file, state["gains"])
         if state["pending_gains"] is not None:
-            self._pending = _ObserverStage.build(gain_file,
-                                                 np.array(state["pending_gains"], dtype=float))
-        xi = np.array(state["observer_state"], dtype=float)
-        if xi.shape != self._xi.shape:
-            raise ValueError(f"observer_state must have {self._xi.size} entries")
-        self._xi = xi
+            self._pending = _ObserverStage.build(gain_file, state["pending_gains"])
+        self._xi = state["observer_state"]
         self._started = self.n_samples > 0
-        self._filter.set_history(np.array(state["filter_history"], dtype=float))
-        times = np.array(state["times"], dtype=float)
-        if times.shape != (self.latency_samples,):
-            raise ValueError(f"times must have {self.latency_samples} entries")
-        self._times[:self.latency_samples] = times
-        self._times[self.latency_samples:] = times
-        self._fill = int(state["window_fill"])
+        self._filter.set_history(state["filter_history"])
+        latency = self.latency_samples
+        self._times[:latency] = state["times"]
+        self._times[latency:] = state["times"]
+        self._fill = state["window_fill"]
         if self.policy is not None:
-            self._window_accel[:] = np.array(state["window_accel"], dtype=float)
-            self._window_speed[:] = np.array(state["window_speed"], dtype=float)
+            self._window_accel[:] = state["window_accel"]
+            self._window_speed[:] = state["window_speed"]
         return self
+
+    def state_shapes(self) -> dict[str, tuple[int, ...]]:
+        """Shapes of the array fields of :meth:`state_dict` for this gain file."""
+        history = self._filter.history().shape
+        window = (self.window_samples,) if self.policy is not None else (0,)
+        return {"last_good": (self.n_sensors,), "gains": (1 + self.n_sensors,),
+                "observer_state": self._xi.shape, "filter_history": history,
+                "times": (self.latency_samples,),
+                "window_accel": window + ((self.n_sensors,) if self.policy is not None else ()),
+                "window_speed": window}
 
 
 def _pair(times: np.ndarray, road: np.ndarray) -> np.ndarray:
@@ -605,3 +771,18 @@ def _pair(times: np.ndarray, road: np.ndarray) -> np.ndarray:
 
 def _head(values: np.ndarray | None, count: int) -> np.ndarray | None:
     return None if values is None else values[:count]
+
+
+def _tail(values: np.ndarray | None, start: int) -> np.ndarray | None:
+    return None if values is None else values[start:]
+
+
+_OVERFLOW = ("the recovery overflowed: a non-finite road value was refused rather than "
+             "written (the input bounds should make this impossible; please report it)")
+
+
+def _checked(rows: np.ndarray) -> np.ndarray:
+    """``rows``, after one reduction proving them finite (the last line of defence)."""
+    if rows.size and not math.isfinite(float(rows[:, 1].sum())):
+        raise FloatingPointError(_OVERFLOW)
+    return rows
