@@ -151,7 +151,7 @@ def boolean(value: Any, where: str) -> bool:
 
 
 def string(value: Any, where: str, choices: Collection[str] | None = None) -> str:
-    if not isinstance(value, str):
+    if not isinstance(value, str) or isinstance(value, HugeInteger):
         raise ValueError(f"{where}: must be a string, got {value!r}")
     if choices is not None and value not in choices:
         raise ValueError(f"{where}: must be one of {sorted(choices)}, got {value!r}")

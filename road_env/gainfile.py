@@ -34,11 +34,15 @@ with no latency (and its phase shift). With a ``policy`` (:class:`road_env.MLPPo
 data), the runtime re-chooses the gains every ``policy.window_s`` seconds; ``G`` and ``H``
 are the gains it starts with.
 
-Writing is atomic (temporary file in the same directory, fsync, :func:`os.replace`).
-Reading parses JSON only (nothing in the file is executed) and validates everything:
-unknown format or version, missing or extra fields, wrong types, non-finite numbers, a
-sensor set that does not match ``H`` (or the policy), a high-pass at or above Nyquist, and
-an observer that is unstable (continuous poles, and the exact discrete poles at the file's
+Writing is atomic (temporary file in the same directory, fsync, :func:`os.replace`); a new
+file gets the mode ``open()`` would give it (``0o666`` less the umask), a replaced one keeps
+its mode. Reading parses JSON only (nothing in the file is executed), at most
+:data:`MAX_GAIN_FILE_BYTES` bytes nested at most 16 deep, refusing duplicate keys, NaN,
+Infinity and integers of more than 18 digits, and validates everything: unknown format or
+version, missing or extra fields, wrong types, non-finite numbers, numbers outside the
+ranges of :data:`RANGES` (sample rate 1 Hz to 1 MHz, cutoff from ``1e-5`` of the sample
+rate to below Nyquist, ...), a sensor set that does not match ``H`` (or the policy), and an
+observer that is unstable (continuous poles, and the exact discrete poles at the file's
 sample rate). Every failure is a :class:`ValueError` naming the file and the field.
 """
 
@@ -48,6 +52,7 @@ import datetime
 import hashlib
 import json
 import os
+import stat
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -68,6 +73,8 @@ __all__ = [
     "FILTER_MODES",
     "GAIN_FILE_FORMAT",
     "GAIN_FILE_VERSION",
+    "MAX_GAIN_FILE_BYTES",
+    "RANGES",
     "FilterSettings",
     "GainFile",
     "Provenance",
@@ -84,6 +91,22 @@ _TOP_FIELDS = ("format", "version", "car", "sensors", "G", "H", "sample_rate_hz"
                "filter", "provenance", "policy")
 _PROVENANCE_FIELDS = ("optimiser", "heldout_penalty", "heldout_relative_rms", "heldout_roads",
                       "seed", "package_version", "created_utc", "notes")
+#: Largest gain file read (bytes): room for policies of hundreds of thousands of weights.
+MAX_GAIN_FILE_BYTES = 16_000_000
+#: Ranges (inclusive, SI units) of the gain file's numbers, one entry per field; far wider
+#: than any real car or tuning, narrow enough that nothing downstream overflows.
+RANGES: dict[str, tuple[float, float]] = {
+    "car.ms": (1e-3, 1e6),            # kg
+    "car.mu": (1e-3, 1e6),            # kg
+    "car.ks": (1e-3, 1e10),           # N/m
+    "car.cs": (1e-3, 1e9),            # N s/m
+    "car.kt": (1e-3, 1e10),           # N/m
+    "G": (1e-9, 1e6),                 # 1/s
+    "H": (-1e6, 1e6),                 # per accelerometer
+    "sample_rate_hz": (1.0, 1e6),     # Hz
+    "highpass.cutoff_hz": (1e-5, 0.5),  # as a fraction of sample_rate_hz, below Nyquist
+    "highpass.order": (1, 12),
+}
 
 
 def _utc_now() -> str:
@@ -238,24 +261,28 @@ def _validate(data: Any) -> GainFile:
         raise ValueError(f"version: unsupported version {data['version']!r}; this road-env "
                          f"reads version {GAIN_FILE_VERSION}")
     car_data = _fields.mapping(data["car"], "car", _CAR_FIELDS)
-    car = QuarterCar(**{name: _fields.number(car_data[name], f"car.{name}", positive=True)
-                        for name in _CAR_FIELDS})
+    car = QuarterCar(**{name: _ranged(car_data[name], f"car.{name}") for name in _CAR_FIELDS})
     sensors = _fields.string(data["sensors"], "sensors", SENSOR_SETS)
-    g = _fields.number(data["G"], "G", positive=True)
+    g = _ranged(data["G"], "G")
     n_sensors = len(sensor_names(sensors))
     if not isinstance(data["H"], list) or len(data["H"]) != n_sensors:
         raise ValueError(f"H: sensor set {sensors!r} needs {n_sensors} gain(s) "
-                         f"({', '.join(sensor_names(sensors))}), got {data['H']!r}")
-    h = _fields.vector(data["H"], "H", n_sensors)
-    fs = _fields.number(data["sample_rate_hz"], "sample_rate_hz", positive=True)
+                         f"({', '.join(sensor_names(sensors))}), got {_short(data['H'])}")
+    low, high = RANGES["H"]
+    h = _fields.vector(data["H"], "H", n_sensors, minimum=low, maximum=high)
+    fs = _ranged(data["sample_rate_hz"], "sample_rate_hz")
     hp_data = _fields.mapping(data["highpass"], "highpass", ("cutoff_hz", "order"))
     cutoff = _fields.number(hp_data["cutoff_hz"], "highpass.cutoff_hz", positive=True)
-    order = _fields.integer(hp_data["order"], "highpass.order", minimum=1)
-    if order > 12:
-        raise ValueError(f"highpass.order: at most 12, got {order}")
+    low, high = RANGES["highpass.order"]
+    order = _fields.integer(hp_data["order"], "highpass.order", minimum=low, maximum=high)
     if cutoff >= fs / 2:
         raise ValueError(f"highpass.cutoff_hz: {cutoff} Hz must be below the Nyquist "
                          f"frequency {fs / 2} Hz of sample_rate_hz")
+    low = RANGES["highpass.cutoff_hz"][0]
+    if cutoff < low * fs:
+        raise ValueError(f"highpass.cutoff_hz: {cutoff!r} Hz is below {low:g} of "
+                         f"sample_rate_hz {fs:g} Hz ({low * fs:g} Hz): no filter of that "
+                         "length is sensible")
     highpass = HighPass(cutoff, order)
     filter_data = _fields.mapping(data["filter"], "filter", ("mode", "latency_samples"))
     mode = _fields.string(filter_data["mode"], "filter.mode", FILTER_MODES)
@@ -267,6 +294,8 @@ def _validate(data: Any) -> GainFile:
         raise ValueError(f"filter.latency_samples: linear-phase needs 1..{MAX_LATENCY_SAMPLES}, "
                          f"got {latency}")
     prov = _fields.mapping(data["provenance"], "provenance", _PROVENANCE_FIELDS)
+    if isinstance(prov["heldout_roads"], bool):
+        raise ValueError("provenance.heldout_roads: must be an integer or null, got True")
     provenance = Provenance(
         optimiser=_fields.string(prov["optimiser"], "provenance.optimiser"),
         heldout_penalty=_fields.optional_number(prov["heldout_penalty"],
@@ -288,6 +317,14 @@ def _validate(data: Any) -> GainFile:
         if round(policy.window_s * fs) < 2:
             raise ValueError(f"policy.window_s: {policy.window_s} s is under 2 samples at "
                              f"{fs} Hz")
+        if policy.window_s > 3600:
+            raise ValueError(f"policy.window_s: at most 3600 s, got {policy.window_s!r}")
+        for name, key in (("g_range", "G"), ("h_range", "H")):
+            low, high = RANGES[key]
+            span = getattr(policy.bounds, name)
+            if not (low <= span[0] and span[1] <= high):
+                raise ValueError(f"policy.bounds.{name}: {list(span)} must lie within "
+                                 f"[{low:g}, {high:g}] (the range of {key})")
     model = quarter_car_model(car, sensors)
     observer = RecoveryObserver(model, g, h)
     check_stable(observer, fs, "G, H")
@@ -306,16 +343,45 @@ def check_stable(observer: RecoveryObserver, fs: float, what: str,
 
     ``ad``, the discrete state matrix at ``fs`` if already known, saves a matrix exponential.
     """
-    if not observer.is_stable:
+    try:
+        stable = observer.is_stable
+        if stable and ad is None:
+            a = observer.matrices[0]
+            ad = foh_discretise(a, np.zeros((a.shape[0], 1)), 1.0 / fs).Ad
+        radius = float(np.max(np.abs(np.linalg.eigvals(ad)))) if stable else np.inf
+    except (np.linalg.LinAlgError, ValueError, FloatingPointError, OverflowError) as error:
+        raise ValueError(f"{what}: the observer with G={observer.G}, "
+                         f"H={observer.H.tolist()} cannot be evaluated ({error})") from None
+    if not stable:
         raise ValueError(f"{what}: the observer with G={observer.G}, H={observer.H.tolist()} "
                          f"is unstable (margin {observer.stability_margin:.3g} 1/s)")
-    if ad is None:
-        a = observer.matrices[0]
-        ad = foh_discretise(a, np.zeros((a.shape[0], 1)), 1.0 / fs).Ad
-    radius = float(np.max(np.abs(np.linalg.eigvals(ad))))
     if not radius < 1.0:
         raise ValueError(f"{what}: the observer discretised at {fs} Hz is unstable "
                          f"(largest pole radius {radius:.6g})")
+
+
+def _ranged(value: Any, where: str) -> float:
+    """A number within its :data:`RANGES` entry."""
+    low, high = RANGES[where]
+    return _fields.number(value, where, minimum=low, maximum=high)
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def new_file_mode(path: str | os.PathLike | None = None) -> int:
+    """The mode for a file written atomically to ``path``: an existing file's own mode,
+    else what ``open()`` would give a new one (``0o666`` less the umask)."""
+    if path is not None:
+        try:
+            return stat.S_IMODE(os.stat(path).st_mode)
+        except OSError:
+            pass
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def _check_time(value: Any) -> str:
@@ -333,11 +399,14 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
 
     A temporary file in the same directory (same file system), flushed and fsynced, then
     :func:`os.replace` (atomic), then the directory fsynced so the rename survives a crash.
+    The file's mode is :func:`new_file_mode` (the umask is honoured).
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
+    mode = new_file_mode(path)
     handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(handle, mode)  # mkstemp makes 0600: give the mode open() would
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
             stream.write(text)
             stream.flush()
@@ -366,10 +435,6 @@ def write_gain_file(path: str | os.PathLike, gain_file: GainFile) -> None:
     atomic_write_text(path, gain_file.to_json())
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"non-finite number {name} (JSON has no NaN or Infinity)")
-
-
 def read_gain_file(path: str | os.PathLike) -> GainFile:
     """Read and validate a gain file.
 
@@ -377,18 +442,11 @@ def read_gain_file(path: str | os.PathLike) -> GainFile:
     ------
     ValueError
         ``"<path>: <field>: <problem>"`` for anything wrong with the file.
+    OSError
+        If it cannot be read (missing, a directory, no permission).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as error:
-        raise ValueError(f"{path}: not UTF-8 text ({error})") from None
-    try:
-        data = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as error:
-        raise ValueError(f"{path}: not valid JSON ({error})") from None
-    except ValueError as error:
-        raise ValueError(f"{path}: {error}") from None
+    data = _fields.load_json(path, max_bytes=MAX_GAIN_FILE_BYTES)
     try:
         gain_file = _validate(data)
     except ValueError as error:

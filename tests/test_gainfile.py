@@ -107,13 +107,20 @@ BAD_FILES = [
     ("provenance.comment", "hi", "provenance: unknown field(s) 'comment'"),
     ("G", "1.0", "G: must be a number"),
     ("G", True, "G: must be a number"),
-    ("G", -1.0, "G: must be positive"),
+    ("G", -1.0, "G: must be at least 1e-09, got -1.0"),
+    ("G", 1e300, "G: must be at most 1e+06"),
+    ("H", [1e308, 1e308], "H[0]: must be at most 1e+06, got 1e+308"),
+    ("sample_rate_hz", 1e12, "sample_rate_hz: must be at most 1e+06"),
+    ("highpass.cutoff_hz", 1e-9, "highpass.cutoff_hz: 1e-09 Hz is below 1e-05 of sample_rate_hz"),
+    ("highpass.order", 13, "highpass.order: must be at most 12"),
+    ("car.kt", 1e300, "car.kt: must be at most 1e+10"),
     ("H", [3.0], "H: sensor set 'both' needs 2 gain(s)"),
     ("H", [3.0, "x"], "H[1]: must be a number"),
     ("H", [3.0, -50.0], "unstable"),
     ("sensors", "roof", "sensors: must be one of"),
-    ("sample_rate_hz", 0.9, "highpass.cutoff_hz: 0.5 Hz must be below the Nyquist"),
-    ("car.ms", 0, "car.ms: must be positive"),
+    ("sample_rate_hz", 0.9, "sample_rate_hz: must be at least 1, got 0.9"),
+    ("sample_rate_hz", 1.0, "highpass.cutoff_hz: 0.5 Hz must be below the Nyquist"),
+    ("car.ms", 0, "car.ms: must be at least 0.001"),
     ("highpass.order", 4.0, "highpass.order: must be an integer"),
     ("filter.mode", "zero-phase", "filter.mode: must be one of"),
     ("filter.latency_samples", 0, "filter.latency_samples: linear-phase needs"),
@@ -150,6 +157,45 @@ def test_unparsable_files(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises(ValueError, match=message):
         read_gain_file(path)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda t: t.replace('"G": 1.25', '"G": 1' + "0" * 5000), "G: must be a number, got an "
+     "integer of 5001 digits"),
+    (lambda t: t.replace('"G": 1.25', '"G": 1.25, "G": 2.5'), "duplicate key 'G'"),
+    (lambda t: t.replace('"policy": null', '"policy": ' + "[" * 2000 + "]" * 2000),
+     "nested 2001 levels deep, more than the limit of 16"),
+    (lambda t: t.replace('"notes": ""', '"notes": "' + "x" * 17_000_000 + '"'),
+     "larger than the limit of 16,000,000 bytes"),
+    (lambda t: t.replace('"notes": ""', '"notes": 12345678901234567890123'),
+     "provenance.notes: must be a string, got an integer of 23 digits"),
+])
+def test_hostile_json_is_refused_naming_the_file(tmp_path, gain_file, edit, message):
+    path = tmp_path / "bad.json"
+    path.write_text(edit(gain_file.to_json()))
+    with pytest.raises(ValueError) as error:
+        read_gain_file(path)
+    assert str(error.value).startswith(f"{path}: ")
+    assert message in str(error.value)
+
+
+def test_byte_order_mark_is_read(tmp_path, gain_file):
+    path = tmp_path / "bom.json"
+    path.write_bytes(b"\xef\xbb\xbf" + gain_file.to_json().encode())
+    assert read_gain_file(path).to_dict() == gain_file.to_dict()
+
+
+def test_write_honours_the_umask_and_keeps_a_mode(tmp_path, gain_file):
+    old = os.umask(0o027)
+    try:
+        path = tmp_path / "gains.json"
+        write_gain_file(path, gain_file)
+        assert path.stat().st_mode & 0o777 == 0o640
+        path.chmod(0o604)
+        write_gain_file(path, gain_file)  # replacing keeps the file's own mode
+        assert path.stat().st_mode & 0o777 == 0o604
+    finally:
+        os.umask(old)
 
 
 def test_overflowing_number_is_non_finite(tmp_path, gain_file):

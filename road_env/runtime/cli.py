@@ -1,4 +1,11 @@
-"""Command line of the streaming runtime: CSV accelerations in, CSV road out."""
+"""Command line of the streaming runtime: CSV accelerations in, CSV road out.
+
+``--help`` (:data:`DESCRIPTION`) documents the columns, the bound on |acceleration|
+(``--max-accel``, 1000 m/s^2 by default), the repairs of ``--on-bad hold`` and the exit
+statuses: 0 done, 2 bad arguments or files, 3 bad data, 4 I/O error (a closed output pipe
+ends quietly). Every failure is one line on stderr naming the file and the field, or the
+line and the column; the output file is replaced only when the run ends.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +21,7 @@ from typing import TextIO
 
 import numpy as np
 
-from road_env.gainfile import read_gain_file
+from road_env.gainfile import new_file_mode, read_gain_file
 from road_env.runtime.recoverer import (
     DEFAULT_MAX_ACCEL,
     DEFAULT_MAX_GAP_S,
@@ -98,7 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="longest gap in the input's times that --on-bad hold fills "
                              f"(default {DEFAULT_MAX_GAP_S:g} s)")
     parser.add_argument("--block-rows", type=int, default=65536, metavar="N",
-                        help="lines read and processed per block (default 65536)")
+                        help="lines read and processed per block (default 65536, at most "
+                             "4194304)")
     parser.add_argument("--resume", metavar="STATE",
                         help="continue a stream from a state saved with --save-state: the "
                              "input (with its header line) holds the samples after the saved "
@@ -200,6 +208,10 @@ def write_rows(stream: TextIO, rows: np.ndarray) -> None:
         stream.write(("%r,%r\n" * rows.shape[0]) % tuple(rows.ravel().tolist()))
 
 
+#: Largest --block-rows: memory stays bounded (a block is held as text and numbers).
+MAX_BLOCK_ROWS = 1 << 22
+
+
 class UsageError(Exception):
     """A bad argument or file: exit status 2."""
 
@@ -265,7 +277,7 @@ class _Output:
         if self._temporary is None:
             return
         os.fsync(self.stream.fileno())
-        os.chmod(self._temporary, self._mode if self._mode is not None else _new_file_mode())
+        os.chmod(self._temporary, self._mode if self._mode is not None else new_file_mode())
         self.stream.close()
         os.replace(self._temporary, self.path)
         self._temporary = None
@@ -287,13 +299,6 @@ class _Output:
                 self.stream.close()
             except OSError:
                 pass
-
-
-def _new_file_mode() -> int:
-    """The mode ``open()`` would give a new file: 0o666 less the umask."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
 
 
 def _same_file(a: str, b: str) -> bool:
@@ -318,6 +323,8 @@ def _check_paths(args: argparse.Namespace) -> None:
             if _same_file(target, source):
                 raise UsageError(f"{write_flag} {target} is the same file as {read_flag} "
                                  f"{source}: refused (it would destroy what is read)")
+    if args.save_state and not os.path.isdir(os.path.dirname(os.path.abspath(args.save_state))):
+        raise UsageError(f"--save-state {args.save_state}: the directory does not exist")
     if (args.output not in (None, "-") and args.save_state
             and _same_file(args.output, args.save_state)):
         raise UsageError(f"--output and --save-state are the same file {args.output}")
@@ -355,8 +362,9 @@ def main(argv: list[str] | None = None) -> int:
     output = None
     source = None
     try:
-        if args.block_rows < 1:
-            raise UsageError("--block-rows must be at least 1")
+        if not 1 <= args.block_rows <= MAX_BLOCK_ROWS:
+            raise UsageError(f"--block-rows must be within 1..{MAX_BLOCK_ROWS}, "
+                             f"got {args.block_rows}")
         _check_paths(args)
         try:
             gain_file = read_gain_file(args.gains)

@@ -204,7 +204,7 @@ def _check_consistency(state: dict, ctx: _Context) -> None:
     if latency and n:
         recent = state["times"][latency - min(n, latency):]
         if recent[-1] != state["t_last"]:
-            raise ValueError(f"times: the last entry {recent[-1]!r} must be t_last "
+            raise ValueError(f"times: the last entry {float(recent[-1])!r} must be t_last "
                              f"{state['t_last']!r}")
         steps = np.diff(recent)
         if steps.size and not (np.all(steps >= template._dt_low)
