@@ -44,7 +44,8 @@ _TRAIN_WORD = 0x7EA1
 _TEST_WORD = 0xADA7
 
 
-def make_env(settings: ProblemSettings, duration: float | None = None) -> AdaptiveGainEnv:
+def make_env(settings: ProblemSettings, duration: float | None = None,
+             initial_gains: np.ndarray | None = None) -> AdaptiveGainEnv:
     """``AdaptiveGain-v0`` on the problem of ``settings``.
 
     Parameters
@@ -54,6 +55,8 @@ def make_env(settings: ProblemSettings, duration: float | None = None) -> Adapti
     duration : float, optional
         Seconds per drive (a whole number of 1 s windows); the settings' ``duration``
         rounded to whole seconds by default.
+    initial_gains : numpy.ndarray, optional
+        Physical gains of every drive's lead-in window (the box centre by default).
     """
     duration = float(max(1, round(settings.duration))) if duration is None else duration
     r = settings.randomisation
@@ -62,6 +65,7 @@ def make_env(settings: ProblemSettings, duration: float | None = None) -> Adapti
                            duration=duration, fs=settings.fs, noise_std=r.noise_std,
                            parameter_spread=r.parameter_spread, waviness=r.waviness,
                            band=r.band, g_range=settings.g_range, h_range=settings.h_range,
+                           initial_gains=initial_gains,
                            # A half car needs one speed per drive; these drives change it.
                            plant=settings.plant if settings.plant != "half-car" else "linear")
 

@@ -31,7 +31,8 @@ from optimizers.adaptive import (
     AdaptiveScore,
     AdaptiveTest,
 )
-from optimizers.base import Result
+from optimizers.base import Problem, Result
+from optimizers.binding import binding_bounds, on_bounds
 from optimizers.comparison import REFERENCE_NAME, Comparison, Run
 from optimizers.export import HeldOut, export_policy_winner, export_static
 from optimizers.problem import ProblemSettings, TestScore, TestScorer, build_problem, warm_up
@@ -63,7 +64,10 @@ DEFAULT_BUDGET = 300
 #: Seeds per optimiser in a default comparison.
 DEFAULT_SEEDS = 3
 #: ``--quick``: fewer, shorter, coarser drives, a smaller budget and two seeds.
-QUICK_SETTINGS = ProblemSettings(n_roads=4, duration=10.0, fs=250.0, n_test_roads=8)
+#: 16 short drives, not 4 long ones: with 4 x 10 s the training ranking of gains near the
+#: optimum predicted the test ranking poorly (Spearman 0.83 over gains about the optimum;
+#: 0.95 with 16 x 6 s, 1.0 for the default 16 x 20 s at 500 Hz), and random search won.
+QUICK_SETTINGS = ProblemSettings(n_roads=16, duration=6.0, fs=250.0, n_test_roads=16)
 QUICK_BUDGET = 100
 QUICK_SEEDS = 2
 #: ``--quick``: fewer, shorter held-out changing drives, and fewer RL training windows.
@@ -151,7 +155,8 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
                     problem, budget, seed,
                                                         executor=executor, progress=progress)
                 bar.update(budget - done)  # an optimiser that stops early
-                runs[name].append(Run(result, score_result(scorer, result)))
+                runs[name].append(Run(result, score_result(scorer, result),
+                                      bounds=bound_marks(problem, result.gains)))
     adaptive = AdaptiveTest(settings, *adaptive_test)
     constant: dict[tuple[float, ...], AdaptiveScore] = {}  # equal gains drive alike
 
@@ -164,14 +169,27 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
     for name_runs in runs.values():
         for i, run in enumerate(name_runs):
             if run.result.is_policy:
+                # The lead-in on the policy's base gains: the runtime starts from them.
                 name_runs[i] = Run(run.result, run.test,
-                                   adaptive.score_policy(run.result.policy),
-                                   held_constant(run.result.gains))
+                                   adaptive.score_policy(run.result.policy, run.result.gains),
+                                   held_constant(run.result.gains), run.bounds)
             else:
-                name_runs[i] = Run(run.result, run.test, held_constant(run.result.gains))
+                name_runs[i] = Run(run.result, run.test, held_constant(run.result.gains),
+                                   bounds=run.bounds)
     kalman = kalman_reference(scorer) if reference else None
     return Comparison(settings, budget, tuple(seeds), runs, time.perf_counter() - started,
                       (adaptive.n_drives, adaptive.duration), kalman)
+
+
+def bound_marks(problem: Problem, gains: np.ndarray) -> str:
+    """The gains on a bound, each marked whether the bound binds (the penalty falls beyond
+    it, :func:`optimizers.binding.binding_bounds`) or the penalty is flat past it."""
+    marks = on_bounds(problem.bounds, gains)
+    if not marks:
+        return ""
+    binding = set(binding_bounds(problem.objective, problem.bounds, gains))
+    names = [f"{problem.bounds.names[i]} {side}" for i, side in marks]
+    return ", ".join(f"{n} ({'BINDS' if n in binding else 'flat beyond'})" for n in names)
 
 
 def score_result(scorer: TestScorer, result: Result) -> TestScore:

@@ -41,6 +41,8 @@ class Run:
     #: For a policy: its typical static gains held constant on the same drives, the
     #: control that separates what adaptation gains from what the training metric does.
     adaptive_constant: AdaptiveScore | None = None
+    #: The gains on a bound, and whether it binds (``compare.bound_marks``); "" if none.
+    bounds: str = ""
 
 
 @dataclass
@@ -120,7 +122,7 @@ class Comparison:
         for name, runs in self.runs.items():
             if name in self.policy_names:
                 rows.append(row(name, "adaptive policy", [r.adaptive for r in runs]))
-                rows.append(row(f"{name} typical gains", "constant gains (control)",
+                rows.append(row(f"{name} base gains", "constant gains (control)",
                                 [r.adaptive_constant for r in runs]))
             else:
                 rows.append(row(name, "constant gains", [r.adaptive for r in runs]))
@@ -128,7 +130,7 @@ class Comparison:
 
     def adaptation_gain(self, name: str) -> float | None:
         """How much lower (fraction) policy ``name``'s mean window penalty is than that of
-        its own typical gains held constant (negative: adapting hurts)."""
+        its own base gains held constant (negative: adapting hurts)."""
         if name not in self.policy_names:
             return None
         runs = self.runs[name]
@@ -158,7 +160,7 @@ class Comparison:
                 "seeds": len(runs),
             }
             row.update({key: float(v) for key, v in zip(names, best.result.gains, strict=True)})
-            row["at_bounds"] = _at_bounds(self.settings, best.result.gains)
+            row["at_bounds"] = best.bounds
             rows.append(row)
         if self.reference is not None and rows:
             ref = self.reference
@@ -173,6 +175,18 @@ class Comparison:
             rows.append(row)
         return rows
 
+
+    @property
+    def rank_correlation(self) -> float:
+        """Spearman correlation of training and test penalties over every run's static
+        gains: whether the training ranking predicts the test ranking (NaN with < 3 runs)."""
+        from scipy.stats import spearmanr
+
+        pairs = np.array([(r.result.penalty, r.test.penalty)
+                          for runs in self.runs.values() for r in runs])
+        if len(pairs) < 3 or np.ptp(pairs[:, 0]) == 0 or np.ptp(pairs[:, 1]) == 0:
+            return math.nan
+        return float(spearmanr(pairs[:, 0], pairs[:, 1])[0])
 
     def run_rows(self) -> list[dict]:
         """One row per run (optimiser and seed), for ``runs.csv``."""
@@ -192,15 +206,6 @@ class Comparison:
                     "adaptive_relative_rms_pct": run.adaptive.relative_rms_percent,
                 })
         return rows
-
-
-def _at_bounds(settings: ProblemSettings, gains: np.ndarray) -> str:
-    """Which gains sit on a bound (then the bound, not the penalty, chose them)."""
-    bounds = settings.bounds
-    unit = bounds.to_unit(gains)
-    marks = [f"{name} {'low' if u < 0 else 'high'}"
-             for name, u in zip(bounds.names, unit, strict=True) if abs(u) > 1 - 1e-3]
-    return ", ".join(marks)
 
 
 def _evaluations_to(runs: Sequence[Run], target: float, label: str) -> dict:

@@ -25,7 +25,7 @@ from optimizers.base import Result
 from optimizers.problem import ProblemSettings, TestScore
 from road_env.filters import HighPass
 from road_env.gainfile import GainFile, Provenance, write_gain_file
-from road_env.policy import MLPPolicy
+from road_env.policy import MLPPolicy, SchedulePolicy
 
 __all__ = ["HeldOut", "export_policy_winner", "export_static", "static_gain_file", "static_path"]
 
@@ -111,9 +111,9 @@ def export_policy_winner(path: str | Path, policy_result: Result, static_result:
     policy_held_out, static_held_out : HeldOut
         Held-out scores of the policy and of the static gains.
     """
-    if not isinstance(policy_result.policy, MLPPolicy):
+    if not isinstance(policy_result.policy, (MLPPolicy, SchedulePolicy)):
         raise ValueError(f"{policy_result.optimizer}: the result's policy must be a "
-                         f"road_env.MLPPolicy to be exported, got "
+                         f"road_env.MLPPolicy or SchedulePolicy to be exported, got "
                          f"{type(policy_result.policy).__name__}")
     path = Path(path)
     beside = static_path(path)

@@ -69,20 +69,35 @@ class NelderMead(Optimizer):
     fatol : float
         Convergence: spread of penalties over the simplex (absolute; good penalties are of
         order 1e-3).
+    sample_fraction : float
+        Share of the budget (at least ``d + 1`` points) drawn at random first; the first
+        simplex starts from the best of them, later restarts from random points.
     """
 
-    def __init__(self, step: float = 0.25, xatol: float = 1e-3, fatol: float = 1e-7) -> None:
+    def __init__(self, step: float = 0.25, xatol: float = 1e-3, fatol: float = 1e-7,
+                 sample_fraction: float = 0.1) -> None:
         self.nm = _NelderMeadOptions(step, xatol, fatol)
-        super().__init__(step=step, xatol=xatol, fatol=fatol)
+        if not 0 <= sample_fraction < 1:
+            raise ValueError(f"nelder-mead: sample_fraction must be in [0, 1), "
+                             f"got {sample_fraction!r}")
+        self.sample_fraction = float(sample_fraction)
+        super().__init__(step=step, xatol=xatol, fatol=fatol, sample_fraction=sample_fraction)
         self._starts = 0
 
     def search(self, problem: Problem, seed: int) -> None:
         rng = np.random.default_rng(seed)
         self._starts = 0
+        # The first start is the best of a few random points: in the wide box a start at
+        # random lands in a poor basin more often than not (measured: random search won).
+        n_sample = min(problem.remaining, max(problem.dimension + 1,
+                                               round(self.sample_fraction * problem.remaining)))
+        sample = rng.uniform(-1.0, 1.0, (n_sample, problem.dimension))
+        start = sample[int(np.argmin(problem.evaluate_unit(sample)))]
         while problem.remaining > 0:
             self._starts += 1
-            nelder_mead(problem, rng.uniform(-1.0, 1.0, problem.dimension),
-                        step=self.nm.step, xatol=self.nm.xatol, fatol=self.nm.fatol)
+            nelder_mead(problem, start, step=self.nm.step, xatol=self.nm.xatol,
+                        fatol=self.nm.fatol)
+            start = rng.uniform(-1.0, 1.0, problem.dimension)
 
     def info(self, problem: Problem) -> dict[str, Any]:
         return {**super().info(problem), "starts": self._starts}

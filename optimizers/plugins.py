@@ -13,6 +13,7 @@ BUILTIN_MODULES = (
     "optimizers.nelder_mead",
     "optimizers.ga_nelder_mead",
     "optimizers.cmaes",
+    "optimizers.schedule",
     "optimizers.rl",
 )
 

@@ -48,7 +48,7 @@ import numpy as np
 
 from optimizers.adaptive import make_env, policy_callable, training_seed
 from optimizers.base import BudgetExhausted, Optimizer, Problem
-from optimizers.nelder_mead import nelder_mead
+from optimizers.nelder_mead import NelderMead, nelder_mead
 from optimizers.problem import TrainingObjective
 from optimizers.registry import registry
 from road_env.policy import DenseLayer, MLPPolicy
@@ -70,14 +70,17 @@ def _torch_activation_name(module: Any) -> str:
                      f"only {', '.join(c.__name__ for c in names)}")
 
 
-def export_policy(model: Any, vec_normalize: Any, env: Any) -> MLPPolicy:
+def export_policy(model: Any, vec_normalize: Any, env: Any,
+                  output_offset: np.ndarray | None = None,
+                  output_scale: float = 1.0) -> MLPPolicy:
     """The deterministic actor of a trained PPO model as a numpy :class:`MLPPolicy`.
 
     ``policy_net``'s Linear layers become DenseLayers with the activation that follows
     each, ``action_net`` an ``"identity"`` layer; the output is clipped to ``[-1, 1]`` as
     ``model.predict(obs, deterministic=True)`` clips the Gaussian mean. With a
     ``VecNormalize`` its observation mean, ``sqrt(var + epsilon)`` and ``clip_obs`` become
-    the policy's normalisation.
+    the policy's normalisation. ``output_offset`` and ``output_scale``: the actor corrects
+    base gains (:class:`AboutBase`).
     """
     import torch
 
@@ -105,7 +108,26 @@ def export_policy(model: Any, vec_normalize: Any, env: Any) -> MLPPolicy:
         mean, std, clip = np.zeros(n), np.ones(n), None
     return MLPPolicy(features=env.feature_spec, bounds=env.bounds, layers=tuple(layers),
                      input_mean=mean, input_std=std, window_s=env.window_s, output="clip",
-                     input_clip=clip)
+                     input_clip=clip, output_offset=output_offset, output_scale=output_scale)
+
+
+class AboutBase:
+    """Wrap an AdaptiveGain env so that actions correct base gains.
+
+    The agent's action ``a`` in ``[-1, 1]^d`` becomes the env action
+    ``clip(base + scale * a, -1, 1)``: at ``a = 0`` the base gains (the best static gains),
+    and the policy learns only where to leave them, within ``scale`` of the unit box.
+    """
+
+    def __new__(cls, env: Any, base_unit: np.ndarray, scale: float) -> Any:
+        import gymnasium as gym
+
+        class _AboutBase(gym.ActionWrapper):
+            def action(self, action: np.ndarray) -> np.ndarray:
+                return np.clip(base_unit + scale * np.clip(action, -1.0, 1.0), -1.0,
+                               1.0).astype(np.float32)
+
+        return _AboutBase(env)
 
 
 class _GlobalRandomness:
@@ -165,8 +187,13 @@ class PPOAdaptiveGain(Optimizer):
     episode_s : float, optional
         Seconds per training drive; the problem's duration by default.
     polish : bool
-        Spend the rest of the budget on a Nelder-Mead from the best typical gains, so the
-        policy's static gains (its gain file's base gains) are tuned like any optimiser's.
+        Without ``residual``: spend the rest of the budget on a Nelder-Mead from the best
+        typical gains, so the policy's static gains are tuned like any optimiser's.
+    residual : float or None
+        With a number (default 0.5): first the whole budget goes to ``nelder-mead`` for the
+        base gains; the policy then learns corrections of them within ``residual`` of the
+        unit box (:class:`AboutBase`; exported as ``output_offset``, ``output_scale``), and
+        its lead-in starts from them. None: the policy chooses gains in the whole box.
     """
 
     trains_policy = True
@@ -176,13 +203,16 @@ class PPOAdaptiveGain(Optimizer):
                  gamma: float = 0.5, gae_lambda: float = 0.5, ent_coef: float = 0.0,
                  net_arch: Sequence[int] = (32, 32), log_std_init: float = -1.0,
                  normalize: bool = True, typical_drives: int = 4,
-                 episode_s: float | None = None, polish: bool = True) -> None:
+                 episode_s: float | None = None, polish: bool = True,
+                 residual: float | None = 0.5) -> None:
         super().__init__(timesteps=timesteps, n_steps=n_steps, batch_size=batch_size,
                          n_epochs=n_epochs, learning_rate=learning_rate, gamma=gamma,
                          gae_lambda=gae_lambda, ent_coef=ent_coef, net_arch=tuple(net_arch),
                          log_std_init=log_std_init, normalize=normalize,
                          typical_drives=typical_drives, episode_s=episode_s,
-                         polish=bool(polish))
+                         polish=bool(polish), residual=residual)
+        if residual is not None and not 0 < float(residual) <= 2:
+            raise ValueError(f"rl: residual must be in (0, 2] or None, got {residual!r}")
         for name in ("timesteps", "n_steps", "batch_size", "n_epochs", "typical_drives"):
             _positive_int(name, self.options[name])
         if not all(isinstance(w, (int, np.integer)) and w > 0 for w in net_arch):
@@ -205,8 +235,12 @@ class PPOAdaptiveGain(Optimizer):
                 f"{type(objective).__name__}")
         return objective.settings
 
-    def train(self, settings: Any, seed: int) -> MLPPolicy:
-        """Train on ``settings``' drives and return the exported numpy policy."""
+    def train(self, settings: Any, seed: int,
+              base_unit: np.ndarray | None = None) -> MLPPolicy:
+        """Train on ``settings``' drives and return the exported numpy policy.
+
+        With ``base_unit`` the actions correct those base gains (``residual`` option).
+        """
         import torch
         from stable_baselines3 import PPO
         from stable_baselines3.common.logger import Logger
@@ -215,9 +249,17 @@ class PPOAdaptiveGain(Optimizer):
         from threadpoolctl import threadpool_limits
 
         o = self.options
-        env = make_env(settings, o["episode_s"])
+        base = None if base_unit is None else make_env(settings).bounds.to_physical(base_unit)
+        env = make_env(settings, o["episode_s"], base)
+
+        def make() -> Any:
+            inner = make_env(settings, o["episode_s"], base)
+            if base_unit is not None:
+                inner = AboutBase(inner, base_unit, float(o["residual"]))
+            return Monitor(inner)
+
         with _GlobalRandomness(), threadpool_limits(limits=1):
-            venv = DummyVecEnv([lambda: Monitor(make_env(settings, o["episode_s"]))])
+            venv = DummyVecEnv([make])
             if o["normalize"]:
                 venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=o["gamma"])
             model = PPO("MlpPolicy", venv, n_steps=o["n_steps"], batch_size=o["batch_size"],
@@ -236,7 +278,9 @@ class PPOAdaptiveGain(Optimizer):
         self.vec_normalize = venv if o["normalize"] else None
         if self.vec_normalize is not None:
             self.vec_normalize.training = False
-        return export_policy(model, self.vec_normalize, env)
+        if base_unit is None:
+            return export_policy(model, self.vec_normalize, env)
+        return export_policy(model, self.vec_normalize, env, base_unit, float(o["residual"]))
 
     def typical_gains(self, policy: MLPPolicy, settings: Any, seed: int) -> np.ndarray:
         """Candidate static gains in the unit box: the policy's median per drive, and overall.
@@ -253,6 +297,10 @@ class PPOAdaptiveGain(Optimizer):
 
     def search(self, problem: Problem, seed: int) -> MLPPolicy:
         settings = self._settings(problem)
+        if self.options["residual"] is not None:
+            with contextlib.suppress(BudgetExhausted):
+                NelderMead().search(problem, seed)
+            return self.train(settings, seed, problem.best_unit)
         policy = self.train(settings, seed)
         candidates = self.typical_gains(policy, settings, seed)
         problem.evaluate_unit(candidates[:problem.remaining])

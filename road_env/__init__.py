@@ -35,7 +35,7 @@ from road_env.penalties import (
     TimeDomainPenalty,
 )
 from road_env.plants import HalfCar, LinearQuarterCar, NonlinearQuarterCar, Plant
-from road_env.policy import DenseLayer, MLPPolicy
+from road_env.policy import DenseLayer, MLPPolicy, SchedulePolicy
 from road_env.roads import (
     ISO_CLASSES,
     RoadEvent,
@@ -79,6 +79,7 @@ __all__ = [
     "RoadEvent",
     "RoadProfile",
     "RoadSet",
+    "SchedulePolicy",
     "SpeedProfile",
     "StateSpaceModel",
     "TimeDomainPenalty",

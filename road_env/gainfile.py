@@ -65,7 +65,7 @@ from road_env.filters import HighPass
 from road_env.linear_phase import MAX_LATENCY_SAMPLES, default_latency
 from road_env.lti import foh_discretise
 from road_env.observer import RecoveryObserver
-from road_env.policy import MLPPolicy
+from road_env.policy import MLPPolicy, SchedulePolicy, policy_from_dict
 from road_env.statespace import SENSOR_SETS, quarter_car_model, sensor_names
 from road_env.vehicle import QuarterCar
 
@@ -174,7 +174,7 @@ class GainFile:
     highpass: HighPass
     filter: FilterSettings
     provenance: Provenance
-    policy: MLPPolicy | None = None
+    policy: MLPPolicy | SchedulePolicy | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "H", tuple(float(h) for h in np.ravel(self.H)))
@@ -185,7 +185,7 @@ class GainFile:
     def create(cls, car: QuarterCar, sensors: str, G: float, H: Any, sample_rate_hz: float,
                *, highpass: HighPass | None = None, mode: str = "linear-phase",
                latency_samples: int | None = None, provenance: Provenance | None = None,
-               policy: MLPPolicy | None = None) -> GainFile:
+               policy: MLPPolicy | SchedulePolicy | None = None) -> GainFile:
         """A gain file with defaults filled in.
 
         ``latency_samples`` defaults to :func:`road_env.linear_phase.default_latency` in
@@ -309,7 +309,7 @@ def _validate(data: Any) -> GainFile:
         package_version=_fields.string(prov["package_version"], "provenance.package_version"),
         created_utc=_check_time(prov["created_utc"]),
         notes=_fields.string(prov["notes"], "provenance.notes"))
-    policy = None if data["policy"] is None else MLPPolicy.from_dict(data["policy"], "policy")
+    policy = None if data["policy"] is None else policy_from_dict(data["policy"], "policy")
     if policy is not None:
         if policy.bounds.sensors != sensors:
             raise ValueError(f"policy.bounds.sensors: {policy.bounds.sensors!r} does not match "

@@ -64,10 +64,13 @@ def test_quick_writes_the_table(quick_run):
         # sqrt(mean penalty) (Jensen), and a few per cent for any sensible gains.
         assert float(row["relative_rms_pct"]) <= 100 * np.sqrt(float(row["test_penalty_mean"]))
         assert all(float(row[g]) > 0 for g in GAINS) and "H_unsprung" not in row
-    for row in rows:  # rl: its typical gains, then their polish, on the same budget
+    for row in rows:  # rl and schedule: their base gains, on the same budget
         assert int(row["evaluations"]) == 24
     adaptive = read_csv(quick_run / "adaptive.csv")
-    assert [r["optimizer"] for r in adaptive] == [*registry.names(), "rl typical gains"]
+    expected = []
+    for name in registry.names():  # a policy, then its base gains held constant
+        expected += [name, f"{name} base gains"] if name in ("rl", "schedule") else [name]
+    assert [r["optimizer"] for r in adaptive] == expected
     for row in adaptive:
         assert int(row["drives"]) == 4 and int(row["seeds"]) == 2
         # In the wide box 24 random draws may land far from the ridge, and 2048 windows of

@@ -71,3 +71,24 @@ def test_wrong_feature_length_is_refused():
         policy.unit_action(np.ones(n_in + 1))
     with pytest.raises(ValueError, match="input_std positive"):
         MLPPolicy(spec, bounds, policy.layers, np.zeros(n_in), np.zeros(n_in), 1.0)
+
+
+def test_a_policy_about_base_gains_round_trips_and_old_files_mean_no_offset():
+    bounds = GainBounds("sprung")
+    spec = FeatureSpec()
+    n = spec.size(1, bounds.dimension)
+    layer = DenseLayer(np.full((2, n), 0.1), np.array([3.0, -3.0]), "identity")
+    plain = MLPPolicy(spec, bounds, (layer,), np.zeros(n), np.ones(n), 1.0)
+    about = MLPPolicy(spec, bounds, (layer,), np.zeros(n), np.ones(n), 1.0,
+                      output_offset=[0.2, -0.4], output_scale=0.5)
+    features = np.zeros(n)
+    np.testing.assert_allclose(plain.unit_action(features), [1.0, -1.0])  # clipped
+    np.testing.assert_allclose(about.unit_action(features), [0.7, -0.9])  # 0.2 + 0.5, ...
+    again = MLPPolicy.from_dict(about.to_dict())
+    np.testing.assert_array_equal(again.unit_action(features), about.unit_action(features))
+    assert "output_offset" not in plain.to_dict()  # files as before for a plain policy
+    with pytest.raises(ValueError, match="output_offset"):
+        MLPPolicy(spec, bounds, (layer,), np.zeros(n), np.ones(n), 1.0, output_offset=[2, 0])
+    data = about.to_dict() | {"output_scale": -1.0}
+    with pytest.raises(ValueError, match=r"policy\.output_scale"):
+        MLPPolicy.from_dict(data)

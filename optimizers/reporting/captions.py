@@ -34,7 +34,7 @@ def adaptive_verdict(comparison: Comparison) -> str:
                             f"higher.")
         own = comparison.adaptation_gain(name)
         verdicts.append(
-            f"Against its own typical gains held constant (the control row), adapting "
+            f"Against its own base gains held constant (the control row), adapting "
             f"{'lowers' if own > 0 else 'raises'} the penalty by {abs(100 * own):.2f} %"
             f"{'' if own > 0 else ' (adaptation itself does not pay here)'}.")
     return " ".join(verdicts) or "No adaptive policy in this comparison."
@@ -50,7 +50,8 @@ def adaptive_caption(comparison: Comparison) -> str:
             f"and road class change every 5-15 s; seeds derived from test seed "
             f"{comparison.settings.test_seed}, never used in training). Static gains run as "
             f"constant policies, policies adapt every 1 s window. Mean window penalty "
-            f"(causal high-pass, each window normalised by its own true power) and relative "
+            f"(causal high-pass, each window's error normalised by its segment's true power, "
+            f"as the static penalty normalises a drive) and relative "
             f"RMS error over every window of every drive, mean over seeds"
             f"{'; ' + trained if trained else ''}. " + adaptive_verdict(comparison))
 
@@ -66,14 +67,17 @@ def caption(comparison: Comparison) -> str:
             f"{NEAR_BEST:.0%} of the best training penalty of any run "
             f"({comparison.best_training_penalty:.6g}), with how many seeds got there "
             f"(likewise for {VERY_NEAR_BEST:.1%}). "
+            f"Rank correlation (Spearman) of training and test penalties over the "
+            f"{sum(map(len, comparison.runs.values()))} runs: "
+            f"{comparison.rank_correlation:.2f}. "
             f"Winner (lowest mean test penalty): {comparison.winner}. 'IRI err %': mean "
             f"relative error of the IRI (ASTM E1926) of the high-passed recovered road."
             + (f" {REFERENCE_NAME}: the Kalman RTS smoother on the quarter car with an ISO "
                f"8608-shaped road state, told each drive's class, speed and noise, on the "
                f"same test drives: the best linear estimator, for reference."
                if comparison.reference is not None else "")
-            + (f" Rows of {', '.join(comparison.policy_names)}: the policy's typical static "
-               f"gains (its gain file's starting gains; evaluations are of those only, "
-               f"training is counted in windows); the adaptive policy is scored in the second "
-               f"table." if comparison.policy_names else ""))
+            + (f" Rows of {', '.join(comparison.policy_names)}: the policy's base static "
+               f"gains (nelder-mead on the same budget; its gain file's starting gains); the "
+               f"adaptive policy is scored in the second table."
+               if comparison.policy_names else ""))
 
