@@ -73,22 +73,24 @@ QUICK_SEEDS = 2
 #: ``--quick``: fewer, shorter held-out changing drives, and fewer RL training windows.
 QUICK_ADAPTIVE_TEST = (4, 30.0)
 QUICK_OPTIONS: dict[str, dict] = {"rl": {"timesteps": 2048}}
-#: Accelerometers of the command's problem. The sprung one alone, because with an unsprung
-#: accelerometer the problem is nearly degenerate: every optimiser ends within 0.01 % of
-#: the others with H_unsprung on its upper bound and H_sprung on its lower (measured), so
-#: the bounds, not the search, choose the gains. The sprung accelerometer alone has a real
-#: interior optimum along a G-H ridge (penalty 0.18 at G=1, H=1; 0.17 at G=20, H=10; 5.1 at
-#: G=1, H=100), where optimisers differ.
+#: Accelerometers of the command's problem: the body sensor alone, where gains matter. With
+#: an unsprung accelerometer the penalty is flat once H_unsprung exceeds ~1e3 (measured:
+#: 0.001709 from 1e4 to 1e6), so every optimiser ends alike; the sprung one alone has its
+#: optimum on a G-H ridge (G 347, H 1287 on the default drives; a second basin near G 50,
+#: H 14 is three times worse), where the methods differ.
 DEFAULT_SENSORS = "sprung"
-SENSORS_HELP = ("accelerometers of the problem (default sprung: with an unsprung "
-                "accelerometer the optimum sits on the H bounds and every optimiser ends "
-                "within 0.01 %% of the others; the sprung one alone has an interior optimum "
-                "on a G-H ridge where the methods differ)")
+SENSORS_HELP = ("accelerometers, i.e. which of the two named problems: 'sprung' (default), "
+                "BODY SENSOR ONLY (phones, fleet telematics): gains matter, the best static "
+                "pair is near G 300, H 1000, and the best gains per road class and speed "
+                "differ by orders of magnitude, so adaptation (schedule, rl) can pay; "
+                "'both', BOTH ACCELEROMETERS (the source's set): the tyre force is "
+                "measured, the penalty is flat once H_unsprung exceeds ~1e3 and accuracy is "
+                "set by the model, not the gains (see calibration); 'unsprung' alone")
 HELP = __doc__.replace("``", "") + """
 examples:
   python -m optimizers.compare                      every optimiser, default budget and seeds
-  python -m optimizers.compare --quick              a smaller problem, under a minute
-  python -m optimizers.compare --sensors both       both accelerometers (nearly degenerate)
+  python -m optimizers.compare --quick              a smaller problem, a minute or two
+  python -m optimizers.compare --sensors both       both accelerometers (accuracy set by the model)
   python -m optimizers.compare --set rl.timesteps=20000   train the RL policy longer
   python -m optimizers.compare --optimizers ga,cmaes --budget 500 --seeds 5
   python -m optimizers.compare --workers 2          populations evaluated in 2 processes
@@ -313,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"a small problem ({QUICK_SETTINGS.n_roads} training drives x "
              f"{QUICK_SETTINGS.duration:g} s at {QUICK_SETTINGS.fs:g} Hz, "
              f"{QUICK_SETTINGS.n_test_roads} test drives), budget {QUICK_BUDGET}, "
-             f"{QUICK_SEEDS} seeds: under a minute")
+             f"{QUICK_SEEDS} seeds: a minute or two")
     parser.add_argument(
         "--out", type=Path, default=Path("results/compare"), metavar="DIR",
         help="where the table (comparison.csv, comparison.md, runs.csv) and the figures "

@@ -189,7 +189,7 @@ def test_quick_exports_a_gain_file_the_runtime_runs(quick_run, tmp_path):
     else:  # the adaptive policy won: the best static gains beside it, and as its start
         beside = read_gain_file(static_path(path))
         assert beside.policy is None and (beside.G, beside.H) == (gain_file.G, gain_file.H)
-        assert provenance.optimiser.startswith("rl")
+        assert provenance.optimiser.startswith(("rl", "schedule"))
         run_runtime(path, tmp_path, with_speed=True)
         run_runtime(static_path(path), tmp_path, with_speed=False)
 

@@ -340,7 +340,8 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
             inside = (segment == i) & scored
             if not np.any(inside):  # a segment within the lead-in: its own samples
                 inside = segment == i
-            power[i] = np.mean(true_hp[inside] ** 2)
+            if np.any(inside):  # (a segment past the drive's end has none, and no use)
+                power[i] = np.mean(true_hp[inside] ** 2)
         return power[segment]
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
