@@ -7,6 +7,7 @@ The core pieces, each in a module of its own:
 * :mod:`road_env.roads`, :mod:`road_env.speed` -- ISO 8608 roads, events, speed profiles;
 * :mod:`road_env.scenarios` -- randomised drives with model mismatch and sensor noise;
 * :mod:`road_env.observer` -- the recovery observer;
+* :mod:`road_env.tyre_force` -- the tyre-force recovery (both accelerometers);
 * :mod:`road_env.lti` -- exact, fast first-order-hold simulation;
 * :mod:`road_env.filters` -- the high-pass;
 * :mod:`road_env.gains` -- gain bounds and the log-scaled unit box;
@@ -48,6 +49,7 @@ from road_env.roads import (
 from road_env.scenarios import Randomisation, RoadSet, draw_road_set, measure
 from road_env.speed import SpeedProfile, TimeRoad, sample_in_time
 from road_env.statespace import SENSOR_SETS, StateSpaceModel, quarter_car_model, sensor_names
+from road_env.tyre_force import TyreForceRecovery
 from road_env.vehicle import GOLDEN_CAR, PRESETS, THESIS_CAR, QuarterCar, get_preset
 
 __version__ = "0.1.0"
@@ -83,6 +85,7 @@ __all__ = [
     "StateSpaceModel",
     "TimeDomainPenalty",
     "TimeRoad",
+    "TyreForceRecovery",
     "__version__",
     "draw_road_set",
     "envs",
