@@ -8,6 +8,7 @@ The core pieces, each in a module of its own:
 * :mod:`road_env.scenarios` -- randomised drives with model mismatch and sensor noise;
 * :mod:`road_env.observer` -- the recovery observer;
 * :mod:`road_env.tyre_force` -- the tyre-force recovery (both accelerometers);
+* :mod:`road_env.tyre_force_penalties` -- its time- and frequency-domain penalties;
 * :mod:`road_env.lti` -- exact, fast first-order-hold simulation;
 * :mod:`road_env.filters` -- the high-pass;
 * :mod:`road_env.gains` -- gain bounds and the log-scaled unit box;
@@ -25,7 +26,7 @@ The core pieces, each in a module of its own:
 from road_env import envs
 from road_env.filters import HighPass
 from road_env.gainfile import GainFile, Provenance, read_gain_file, write_gain_file
-from road_env.gains import GainBounds
+from road_env.gains import GainBounds, TyreForceBounds
 from road_env.iri import IRIResult, iri_of_profile
 from road_env.kalman import KalmanRoadEstimator, estimate_road
 from road_env.observer import RecoveryObserver
@@ -50,6 +51,7 @@ from road_env.scenarios import Randomisation, RoadSet, draw_road_set, measure
 from road_env.speed import SpeedProfile, TimeRoad, sample_in_time
 from road_env.statespace import SENSOR_SETS, StateSpaceModel, quarter_car_model, sensor_names
 from road_env.tyre_force import TyreForceRecovery
+from road_env.tyre_force_penalties import TyreForceFrequencyPenalty, TyreForcePenalty
 from road_env.vehicle import GOLDEN_CAR, PRESETS, THESIS_CAR, QuarterCar, get_preset
 
 __version__ = "0.1.0"
@@ -85,6 +87,9 @@ __all__ = [
     "StateSpaceModel",
     "TimeDomainPenalty",
     "TimeRoad",
+    "TyreForceBounds",
+    "TyreForceFrequencyPenalty",
+    "TyreForcePenalty",
     "TyreForceRecovery",
     "__version__",
     "draw_road_set",

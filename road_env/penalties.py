@@ -37,6 +37,8 @@ __all__ = [
     "FrequencyDomainPenalty",
     "PenaltyResult",
     "TimeDomainPenalty",
+    "scored_road_set",
+    "scored_window",
 ]
 
 #: Penalty of gains that make the observer unstable. A relative error of 1 is "recovered
@@ -71,6 +73,33 @@ class PenaltyResult:
     relative_rms: float
     stable: bool
     stability_margin: float
+
+
+def scored_road_set(road_set: RoadSet) -> RoadSet:
+    """The road set as the time-domain penalties score it: a whole number of
+    :data:`road_env.lti.GRANULE` samples (the last ``n_samples % 256`` dropped)."""
+    n_used = road_set.n_samples - road_set.n_samples % GRANULE
+    if n_used < road_set.n_samples:
+        road_set = replace(road_set, road=road_set.road[:, :n_used],
+                           measured=road_set.measured[..., :n_used])
+    return road_set
+
+
+def scored_window(road_set: RoadSet, transient_s: float, tail_s: float) -> slice:
+    """Samples scored: after ``transient_s`` and before the last ``tail_s`` seconds.
+
+    Raises
+    ------
+    ValueError
+        If the window leaves fewer than two samples.
+    """
+    fs = road_set.fs
+    start = round(transient_s * fs)
+    stop = road_set.n_samples - round(tail_s * fs)
+    if not (transient_s >= 0 and tail_s >= 0 and stop - start >= 2):
+        raise ValueError(f"transient_s={transient_s} and tail_s={tail_s} leave no samples "
+                         f"of a {road_set.n_samples / fs:.3g} s drive to score")
+    return slice(start, stop)
 
 
 class TimeDomainPenalty:
@@ -127,20 +156,12 @@ class TimeDomainPenalty:
         if backend == "compiled" and not interleaved.AVAILABLE:
             raise RuntimeError("backend='compiled' but road_env._recursion was not built "
                                "(it needs a C compiler at install)")
-        n_used = road_set.n_samples - road_set.n_samples % GRANULE
-        if n_used < road_set.n_samples:
-            road_set = replace(road_set, road=road_set.road[:, :n_used],
-                               measured=road_set.measured[..., :n_used])
+        road_set = scored_road_set(road_set)
         self.road_set = road_set
         self.model = quarter_car_model(car, road_set.sensors)
         self.highpass = HighPass() if highpass is None else highpass
         fs = road_set.fs
-        start = round(transient_s * fs)
-        stop = n_used - round(tail_s * fs)
-        if not (transient_s >= 0 and tail_s >= 0 and stop - start >= 2):
-            raise ValueError(f"transient_s={transient_s} and tail_s={tail_s} leave no samples "
-                             f"of a {road_set.n_samples / fs:.3g} s drive to score")
-        self.window = slice(start, stop)
+        self.window = scored_window(road_set, transient_s, tail_s)
         self._filter = DiscreteSystem.from_sos(self.highpass.sos(fs))
         fits = (self.model.n_states + 1 <= interleaved.MAX_STATES
                 and self._filter.n_states <= interleaved.MAX_STATES)
