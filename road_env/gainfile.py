@@ -27,6 +27,21 @@ Optimisers write them, the streaming runtime (:mod:`road_env.runtime`) reads the
       "policy": null                       # or an adaptive policy (road_env.policy)
     }
 
+``"method"`` names the recovery structure: ``"observer"`` (the thesis observer, the
+layout above; a file without the field is an observer file, as every file of earlier
+road-env versions, and observer files are still written without it, so their text and
+fingerprint are unchanged) or ``"tyre-force"`` (:mod:`road_env.tyre_force`), whose file has no
+``G``, ``H`` or ``policy`` but the structure's parameters::
+
+      "method": "tyre-force",
+      "sensors": "both",                   # the only set it works with
+      "tyre_force": {"a": 0.00333,         # ms / kt, s^2
+                     "b": 0.000333,        # mu / kt, s^2
+                     "leak": 0.01},        # 1/s, > 0: the double integration's leak
+
+The runtime uses ``a`` and ``b`` as they are; ``car`` records the car they describe
+(nominal or calibrated), which need not reproduce them exactly.
+
 ``filter.mode``: ``"linear-phase"`` applies the zero-phase Butterworth's central
 ``2 * latency_samples + 1`` taps (:mod:`road_env.linear_phase`): output lags input by
 ``latency_samples``, shape not distorted; ``"causal"`` runs the Butterworth once, forward,
@@ -62,12 +77,14 @@ from road_env.lti import foh_discretise
 from road_env.observer import RecoveryObserver
 from road_env.policy import MLPPolicy
 from road_env.statespace import SENSOR_SETS, quarter_car_model, sensor_names
+from road_env.tyre_force import DEFAULT_LEAK, TyreForceRecovery
 from road_env.vehicle import QuarterCar
 
 __all__ = [
     "FILTER_MODES",
     "GAIN_FILE_FORMAT",
     "GAIN_FILE_VERSION",
+    "METHODS",
     "FilterSettings",
     "GainFile",
     "Provenance",
@@ -79,9 +96,14 @@ __all__ = [
 GAIN_FILE_FORMAT = "road-env-gains"
 GAIN_FILE_VERSION = 1
 FILTER_MODES = ("linear-phase", "causal")
+#: Recovery structures a gain file can hold; a file without ``method`` is an observer file.
+METHODS = ("observer", "tyre-force")
 _CAR_FIELDS = ("ms", "mu", "ks", "cs", "kt")
-_TOP_FIELDS = ("format", "version", "car", "sensors", "G", "H", "sample_rate_hz", "highpass",
-               "filter", "provenance", "policy")
+_COMMON_FIELDS = ("format", "version", "car", "sensors", "sample_rate_hz", "highpass",
+                  "filter", "provenance")
+_TOP_FIELDS = {"observer": (*_COMMON_FIELDS, "G", "H", "policy"),
+               "tyre-force": (*_COMMON_FIELDS, "method", "tyre_force")}
+_TYRE_FORCE_FIELDS = ("a", "b", "leak")
 _PROVENANCE_FIELDS = ("optimiser", "heldout_penalty", "heldout_relative_rms", "heldout_roads",
                       "seed", "package_version", "created_utc", "notes")
 
@@ -139,22 +161,27 @@ class FilterSettings:
 class GainFile:
     """Contents of a gain file (see the module docstring for the JSON form).
 
-    Build one with :meth:`create`, which fills in the filter latency and the provenance
-    defaults; construction validates like reading a file does.
+    Build one with :meth:`create` (observer) or :meth:`create_tyre_force`, which fill in
+    the filter latency and the provenance defaults; construction validates like reading a
+    file does. For ``method="tyre-force"``, ``G``, ``H`` and ``policy`` are None and
+    ``tyre_force`` holds the structure.
     """
 
     car: QuarterCar
     sensors: str
-    G: float
-    H: tuple[float, ...]
+    G: float | None
+    H: tuple[float, ...] | None
     sample_rate_hz: float
     highpass: HighPass
     filter: FilterSettings
     provenance: Provenance
     policy: MLPPolicy | None = None
+    method: str = "observer"
+    tyre_force: TyreForceRecovery | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "H", tuple(float(h) for h in np.ravel(self.H)))
+        if self.H is not None:
+            object.__setattr__(self, "H", tuple(float(h) for h in np.ravel(self.H)))
         # One validation path: the plain data goes through the reader's checks.
         _validate(self.to_dict())
 
@@ -178,9 +205,45 @@ class GainFile:
                    provenance=Provenance() if provenance is None else provenance,
                    policy=policy)
 
+    @classmethod
+    def create_tyre_force(cls, car: QuarterCar, sample_rate_hz: float,
+                          recovery: TyreForceRecovery | None = None, *,
+                          highpass: HighPass | None = None, mode: str = "linear-phase",
+                          latency_samples: int | None = None,
+                          provenance: Provenance | None = None) -> GainFile:
+        """A tyre-force gain file; ``recovery`` defaults to ``car``'s ratios and
+        :data:`road_env.tyre_force.DEFAULT_LEAK`. Other defaults as :meth:`create`."""
+        highpass = HighPass() if highpass is None else highpass
+        if latency_samples is None:
+            latency_samples = (default_latency(highpass, sample_rate_hz)
+                               if mode == "linear-phase" else 0)
+        recovery = TyreForceRecovery.from_car(car, DEFAULT_LEAK) if recovery is None else recovery
+        return cls(car=car, sensors="both", G=None, H=None,
+                   sample_rate_hz=float(sample_rate_hz), highpass=highpass,
+                   filter=FilterSettings(mode, latency_samples),
+                   provenance=Provenance() if provenance is None else provenance,
+                   policy=None, method="tyre-force", tyre_force=recovery)
+
     def with_gains(self, G: float, H: Any) -> GainFile:
-        """The same file with other starting gains."""
+        """The same file with other starting gains (observer files)."""
+        if self.method != "observer":
+            raise ValueError(f"a {self.method} gain file has no observer gains")
         return replace(self, G=float(G), H=tuple(np.ravel(H).tolist()))
+
+    def with_parameters(self, parameters: Any) -> GainFile:
+        """The same file with other parameters: ``[G, H...]`` for an observer file,
+        ``[a, b, leak]`` for a tyre-force file."""
+        values = np.asarray(parameters, dtype=float).reshape(-1)
+        if self.method == "tyre-force":
+            return replace(self, tyre_force=TyreForceRecovery.from_parameters(values))
+        return self.with_gains(values[0], values[1:])
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The structure's parameter vector: ``[G, H...]`` or ``[a, b, leak]``."""
+        if self.method == "tyre-force":
+            return self.tyre_force.parameters
+        return np.array([self.G, *self.H])
 
     @property
     def model(self):
@@ -188,7 +251,9 @@ class GainFile:
         return quarter_car_model(self.car, self.sensors)
 
     def observer(self) -> RecoveryObserver:
-        """The observer of the file's (starting) gains."""
+        """The observer of the file's (starting) gains (observer files)."""
+        if self.method != "observer":
+            raise ValueError(f"a {self.method} gain file has no observer")
         return RecoveryObserver(self.model, self.G, self.H)
 
     @property
@@ -197,22 +262,30 @@ class GainFile:
         return sensor_names(self.sensors)
 
     def to_dict(self) -> dict:
-        """Plain JSON data."""
-        return {
+        """Plain JSON data (observer files exactly as earlier versions wrote them)."""
+        if self.method == "tyre-force":
+            structure = {"method": self.method,
+                         "tyre_force": dict(zip(_TYRE_FORCE_FIELDS,
+                                                self.tyre_force.parameters.tolist(),
+                                                strict=True))}
+        else:
+            structure = {"G": self.G, "H": list(self.H)}
+        data = {
             "format": GAIN_FILE_FORMAT,
             "version": GAIN_FILE_VERSION,
             "car": self.car.as_dict(),
             "sensors": self.sensors,
-            "G": self.G,
-            "H": list(self.H),
+            **structure,
             "sample_rate_hz": self.sample_rate_hz,
             "highpass": {"cutoff_hz": float(self.highpass.cutoff_hz),
                          "order": self.highpass.order},
             "filter": {"mode": self.filter.mode,
                        "latency_samples": self.filter.latency_samples},
             "provenance": {name: getattr(self.provenance, name) for name in _PROVENANCE_FIELDS},
-            "policy": None if self.policy is None else self.policy.to_dict(),
         }
+        if self.method == "observer":
+            data["policy"] = None if self.policy is None else self.policy.to_dict()
+        return data
 
     def to_json(self) -> str:
         """The file's text (floats written exactly: ``json`` uses ``repr``)."""
@@ -229,8 +302,17 @@ class GainFile:
         return _validate(data)
 
 
+def _method(data: Any) -> str:
+    """The file's recovery structure (``"observer"`` when the field is absent)."""
+    if not isinstance(data, dict) or "method" not in data:
+        return "observer"
+    return _fields.string(data["method"], "method", METHODS)
+
+
 def _validate(data: Any) -> GainFile:
-    _fields.mapping(data, "gain file", _TOP_FIELDS)
+    method = _method(data)
+    _fields.mapping(data, "gain file", _TOP_FIELDS[method],
+                    optional=("method",) if method == "observer" else ())
     if data["format"] != GAIN_FILE_FORMAT:
         raise ValueError(f"format: unknown format {data['format']!r}, "
                          f"expected {GAIN_FILE_FORMAT!r}")
@@ -241,12 +323,9 @@ def _validate(data: Any) -> GainFile:
     car = QuarterCar(**{name: _fields.number(car_data[name], f"car.{name}", positive=True)
                         for name in _CAR_FIELDS})
     sensors = _fields.string(data["sensors"], "sensors", SENSOR_SETS)
-    g = _fields.number(data["G"], "G", positive=True)
-    n_sensors = len(sensor_names(sensors))
-    if not isinstance(data["H"], list) or len(data["H"]) != n_sensors:
-        raise ValueError(f"H: sensor set {sensors!r} needs {n_sensors} gain(s) "
-                         f"({', '.join(sensor_names(sensors))}), got {data['H']!r}")
-    h = _fields.vector(data["H"], "H", n_sensors)
+    if method == "tyre-force" and sensors != "both":
+        raise ValueError(f"sensors: the tyre-force recovery needs both accelerometers "
+                         f"('both'), got {sensors!r}")
     fs = _fields.number(data["sample_rate_hz"], "sample_rate_hz", positive=True)
     hp_data = _fields.mapping(data["highpass"], "highpass", ("cutoff_hz", "order"))
     cutoff = _fields.number(hp_data["cutoff_hz"], "highpass.cutoff_hz", positive=True)
@@ -280,6 +359,27 @@ def _validate(data: Any) -> GainFile:
         package_version=_fields.string(prov["package_version"], "provenance.package_version"),
         created_utc=_check_time(prov["created_utc"]),
         notes=_fields.string(prov["notes"], "provenance.notes"))
+    gain_file = object.__new__(GainFile)  # validated here: skip __post_init__
+    for name, value in (("car", car), ("sensors", sensors), ("sample_rate_hz", fs),
+                        ("highpass", highpass), ("filter", FilterSettings(mode, latency)),
+                        ("provenance", provenance), ("method", method)):
+        object.__setattr__(gain_file, name, value)
+    if method == "tyre-force":
+        values = _fields.mapping(data["tyre_force"], "tyre_force", _TYRE_FORCE_FIELDS)
+        a, b = (_fields.number(values[name], f"tyre_force.{name}", positive=True)
+                for name in ("a", "b"))
+        # Zero would be the exact double integrator, which a stream cannot run: it drifts.
+        leak = _fields.number(values["leak"], "tyre_force.leak", positive=True)
+        for name, value in (("G", None), ("H", None), ("policy", None),
+                            ("tyre_force", TyreForceRecovery((a, b), leak))):
+            object.__setattr__(gain_file, name, value)
+        return gain_file
+    g = _fields.number(data["G"], "G", positive=True)
+    n_sensors = len(sensor_names(sensors))
+    if not isinstance(data["H"], list) or len(data["H"]) != n_sensors:
+        raise ValueError(f"H: sensor set {sensors!r} needs {n_sensors} gain(s) "
+                         f"({', '.join(sensor_names(sensors))}), got {data['H']!r}")
+    h = _fields.vector(data["H"], "H", n_sensors)
     policy = None if data["policy"] is None else MLPPolicy.from_dict(data["policy"], "policy")
     if policy is not None:
         if policy.bounds.sensors != sensors:
@@ -291,11 +391,8 @@ def _validate(data: Any) -> GainFile:
     model = quarter_car_model(car, sensors)
     observer = RecoveryObserver(model, g, h)
     check_stable(observer, fs, "G, H")
-    gain_file = object.__new__(GainFile)  # already validated: skip __post_init__
-    for name, value in (("car", car), ("sensors", sensors), ("G", g), ("H", tuple(h.tolist())),
-                        ("sample_rate_hz", fs), ("highpass", highpass),
-                        ("filter", FilterSettings(mode, latency)), ("provenance", provenance),
-                        ("policy", policy)):
+    for name, value in (("G", g), ("H", tuple(h.tolist())), ("policy", policy),
+                        ("tyre_force", None)):
         object.__setattr__(gain_file, name, value)
     return gain_file
 

@@ -5,6 +5,8 @@ Pipeline per sample ``k`` (time ``t[k]``, accelerations ``r[k]``, speed ``v[k]``
 1. checks (finite values, time step ``1 / sample_rate_hz`` within ``rate_tolerance``);
 2. the exact first-order-hold observer from the gain file, from rest, exactly as the
    offline :meth:`road_env.RecoveryObserver.recover` (same discretisation, carried state);
+   for a ``"tyre-force"`` gain file the tyre-force recovery instead, exactly as
+   :meth:`road_env.TyreForceRecovery.recover` (:mod:`road_env.runtime.tyre_force_stage`);
 3. the high-pass of the file's ``filter.mode``: ``"linear-phase"`` (the zero-phase
    Butterworth's central taps, :mod:`road_env.linear_phase`; the output describing sample
    ``k`` is produced when sample ``k + latency_samples`` arrives) or ``"causal"`` (the
@@ -33,6 +35,7 @@ from road_env.gainfile import GainFile, atomic_write_text, check_stable
 from road_env.linear_phase import linear_phase_taps
 from road_env.observer import RecoveryObserver
 from road_env.runtime.stream_filters import StreamingFIR, StreamingSOS
+from road_env.runtime.tyre_force_stage import TyreForceStage
 
 __all__ = ["STATE_FORMAT", "STATE_VERSION", "BadSampleError", "StreamingRecoverer"]
 
@@ -81,6 +84,7 @@ class _ObserverStage:
     d: float
     bd1: np.ndarray
     system: Any  # FOHSystem
+    feedthrough: np.ndarray | None = None  # the observer's road is its state's output only
 
     @classmethod
     def build(cls, gain_file: GainFile, gains: np.ndarray) -> _ObserverStage:
@@ -92,6 +96,13 @@ class _ObserverStage:
         check_stable(observer, gain_file.sample_rate_hz, "gains", ad=disc.A)
         return cls(np.array(gains, dtype=float), observer.H, disc.A, disc.B, disc.C[0],
                    float(disc.D[0]), system.bd1, system)
+
+
+def _build_stage(gain_file: GainFile, gains: np.ndarray) -> Any:
+    """The stage of the gain file's recovery structure for parameters ``gains``."""
+    if gain_file.method == "tyre-force":
+        return TyreForceStage.build(gain_file, gains)
+    return _ObserverStage.build(gain_file, gains)
 
 
 class StreamingRecoverer:
@@ -146,8 +157,7 @@ class StreamingRecoverer:
         latency = self.latency_samples
         self._times = np.zeros(2 * latency)  # ring of the last `latency` input times
         self._time_pos = 0
-        self._observer = _ObserverStage.build(
-            gain_file, np.array([gain_file.G, *gain_file.H]))
+        self._observer = _build_stage(gain_file, gain_file.parameters)
         self._xi = np.zeros(self._observer.A.shape[0])  # set at the first sample (from rest)
         self._started = False
         self._pending: _ObserverStage | None = None
@@ -177,7 +187,8 @@ class StreamingRecoverer:
 
     @property
     def gains(self) -> np.ndarray:
-        """The gains ``[G, H...]`` in use (after a pending switch, the new ones)."""
+        """The parameters in use, ``[G, H...]`` (``[a, b, leak]`` for a tyre-force file;
+        after a pending switch, the new ones)."""
         stage = self._pending if self._pending is not None else self._observer
         return stage.gains.copy()
 
@@ -369,6 +380,8 @@ class StreamingRecoverer:
                 self._started = True
             y, self._xi = stage.system.discrete.simulate(q, self._xi)
             road[i:stop] = y[0]
+            if stage.feedthrough is not None:
+                road[i:stop] += segment @ stage.feedthrough
             if self.policy is not None:
                 count = stop - i
                 self._window_accel[self._fill:self._fill + count] = segment
@@ -434,6 +447,8 @@ class StreamingRecoverer:
             self._started = True
         xi = self._xi
         road = float(stage.C @ xi) + stage.d * q
+        if stage.feedthrough is not None:
+            road += values[0] * stage.feedthrough[0] + values[1] * stage.feedthrough[1]
         self._xi = stage.A @ xi + stage.B * q
         if self.policy is not None:
             self._window_accel[self._fill] = values
@@ -474,7 +489,7 @@ class StreamingRecoverer:
                                    policy.bounds.to_unit(current))
         gains = policy.gains(features)
         try:
-            stage = _ObserverStage.build(self.gain_file, gains)
+            stage = _build_stage(self.gain_file, gains)
         except ValueError:  # an unstable choice: keep the gains that work
             self.rejected_switches += 1
             return
@@ -574,10 +589,9 @@ class StreamingRecoverer:
         self._last_good = [float(x) for x in state["last_good"]]
         self._last_speed = float(state["last_speed"])
         self._road_last = float(state["road_last"])
-        self._observer = _ObserverStage.build(gain_file, np.array(state["gains"], dtype=float))
+        self._observer = _build_stage(gain_file, np.array(state["gains"], dtype=float))
         if state["pending_gains"] is not None:
-            self._pending = _ObserverStage.build(gain_file,
-                                                 np.array(state["pending_gains"], dtype=float))
+            self._pending = _build_stage(gain_file, np.array(state["pending_gains"], dtype=float))
         xi = np.array(state["observer_state"], dtype=float)
         if xi.shape != self._xi.shape:
             raise ValueError(f"observer_state must have {self._xi.size} entries")
