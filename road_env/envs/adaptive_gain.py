@@ -15,8 +15,8 @@ from road_env.envs.config import (
     check_choice,
     check_pair,
     check_positive,
-    make_bounds,
     make_highpass,
+    make_method_bounds,
     make_randomisation,
     resolve_car,
 )
@@ -25,11 +25,19 @@ from road_env.envs.gain_selection import MAX_BAND_RMS, make_feature_spec
 from road_env.envs.plant import make_plant
 from road_env.envs.rendering import road_image
 from road_env.features import feature_names, window_features
-from road_env.gains import DEFAULT_G_RANGE, DEFAULT_H_RANGE, GainBounds
+from road_env.gains import (
+    DEFAULT_G_RANGE,
+    DEFAULT_H_RANGE,
+    DEFAULT_LEAK_RANGE,
+    DEFAULT_RATIO_SPAN,
+    GainBounds,
+    TyreForceBounds,
+)
 from road_env.lti import DiscreteSystem, FOHSystem
 from road_env.observer import RecoveryObserver
 from road_env.penalties import UNSTABLE_PENALTY
 from road_env.statespace import quarter_car_model, sensor_names
+from road_env.tyre_force import TyreForceRecovery
 
 __all__ = ["AdaptiveGainEnv", "DriveResult"]
 
@@ -37,6 +45,16 @@ __all__ = ["AdaptiveGainEnv", "DriveResult"]
 _CACHE_SIZE = 32
 #: Seconds of past drive drawn before the last window by ``render``.
 _RENDER_HISTORY_S = 5.0
+
+
+@dataclass(frozen=True, eq=False)
+class _Stage:
+    """One set of gains as a recursion: ``road = C xi + d q + feedthrough . r``, ``q = h . r``."""
+
+    h: np.ndarray
+    feedthrough: np.ndarray | None
+    simulator: FOHSystem | None  # None: unstable
+    margin: float
 
 
 @dataclass(frozen=True)
@@ -52,7 +70,8 @@ class DriveResult:
     relative_rms : numpy.ndarray
         Relative RMS error of each window.
     gains : numpy.ndarray
-        Physical gains used in each window, ``(n_windows, 1 + n_sensors)``.
+        Physical gains used in each window, ``(n_windows, 1 + n_sensors)`` (tyre-force:
+        ``(n_windows, 3)``, ``[a, b, leak]``).
     unstable : bool
         Whether the drive ended on unstable gains.
     """
@@ -90,6 +109,12 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
     actions are clipped (``info["action_clipped"]``); NaN, infinite or wrong-shape actions
     raise ``ValueError``. ``action_to_gains`` / ``gains_to_action`` convert.
 
+    With ``method="tyre-force"`` (sensors ``"both"``): ``Box(-1, 1, (3,), float32)``, the
+    tyre-force parameters ``[a, b, leak]`` on the log scale of
+    :class:`road_env.TyreForceBounds` (``a = ms/kt`` and ``b = mu/kt`` from nominal / 2 to
+    nominal * 2, ``leak`` 0.001 - 1 1/s, as in ``GainSelection-v0``). A change of
+    parameters carries the integrator's physical state (wheel travel and its rate).
+
     ## Observation Space
 
     :func:`road_env.features.window_features` of the window just driven: measured
@@ -99,12 +124,13 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
     |-----|-------------|-----|-----|
     | sensor x band | log10(floor + band RMS of the accel.) | log10(floor) | log10(floor + 1e4) |
     | next | mean speed of the window / ``speed_scale`` | 0 | max speed / ``speed_scale`` |
-    | last ``1 + n_sensors`` | the gains in use, unit form | -1 | 1 |
+    | last ``1 + n_sensors`` (tyre-force: 3) | the gains in use, unit form | -1 | 1 |
 
     ## Rewards
 
     ``-penalty`` of the window: ``sum e^2 / sum hp(true)^2`` over the window's samples, with
-    ``e = hp(recovered) - hp(true)`` and ``hp`` the *causal* Butterworth high-pass whose
+    ``e = hp(recovered) - hp(true)`` (the observer's or, with ``method="tyre-force"``, the
+    tyre-force recovery's road) and ``hp`` the *causal* Butterworth high-pass whose
     state carries across windows, on both the recovered and the true road (both start at
     rest at the start of the drive). A zero-phase filter would need the future; a filter
     restarted every window would add its own start-up to every window. The causal filter's
@@ -114,7 +140,8 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
     :data:`road_env.UNSTABLE_PENALTY`. ``info`` carries ``gains``, ``G``, ``H``,
     ``penalty``, its parts ``error_energy`` and ``true_energy`` (m^2), ``relative_rms``,
     ``stability_margin``, ``unstable``, ``action_clipped``, ``time`` (window start, s),
-    ``speed`` (mean, m/s) and ``road_class``.
+    ``speed`` (mean, m/s) and ``road_class``; for tyre-force ``a``, ``b``, ``leak`` in place
+    of ``G`` and ``H``, ``stability_margin`` the leak and ``unstable`` always False.
 
     ## Starting State
 
@@ -134,12 +161,12 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``vehicle``, ``sensors``, ``road_classes``, ``speed_range`` (the segments' cruising
       speeds), ``parameter_spread``, ``noise_std``, ``waviness``, ``band``, ``fs``,
       ``highpass_cutoff_hz``, ``highpass_order``, ``g_range``, ``h_range``, ``feature_spec``,
-      ``plant``: as in ``GainSelection-v0``.
+      ``plant``, ``method``, ``ratio_span``, ``leak_range``: as in ``GainSelection-v0``.
     - ``duration`` (60 s): scored part of the drive, a whole number of windows.
     - ``window_s`` (1 s): decision window.
     - ``segment_s`` (``(5, 15)`` s): range of segment durations; ``transition_s`` (2 s).
-    - ``initial_gains``: physical ``[G, H...]`` of the lead-in window; the centre of the
-      unit box by default.
+    - ``initial_gains``: physical ``[G, H...]`` (``[a, b, leak]``) of the lead-in window;
+      the centre of the unit box by default.
     - ``render_mode``: None or ``"rgb_array"`` (the last seconds of the high-passed true and
       recovered road, the last window shaded).
 
@@ -163,11 +190,16 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
                  highpass_order: int = 4, g_range: tuple[float, float] = DEFAULT_G_RANGE,
                  h_range: tuple[float, float] = DEFAULT_H_RANGE,
                  initial_gains: Any = None, feature_spec: Any = None,
-                 plant: str = "linear", render_mode: str | None = None) -> None:
+                 plant: str = "linear", method: str = "observer",
+                 ratio_span: float = DEFAULT_RATIO_SPAN,
+                 leak_range: tuple[float, float] = DEFAULT_LEAK_RANGE,
+                 render_mode: str | None = None) -> None:
         self.render_mode = check_choice("render_mode", render_mode,
                                         (None, *self.metadata["render_modes"]))
         self.car = resolve_car(vehicle)
-        self.bounds: GainBounds = make_bounds(sensors, g_range, h_range)
+        self.bounds: GainBounds | TyreForceBounds = make_method_bounds(
+            method, sensors, g_range, h_range, self.car, ratio_span, leak_range)
+        self.method = method
         self.sensors = sensors
         self.fs = check_positive("fs", fs)
         self.duration = check_positive("duration", duration)
@@ -204,8 +236,8 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
                              f"inside the bounds {self.bounds.lower.tolist()} - "
                              f"{self.bounds.upper.tolist()}, got {initial_gains!r}")
         self.model = quarter_car_model(self.car, sensors)
-        if not RecoveryObserver(self.model, self.initial_gains[0],
-                                self.initial_gains[1:]).is_stable:
+        if method == "observer" and not RecoveryObserver(self.model, self.initial_gains[0],
+                                                         self.initial_gains[1:]).is_stable:
             raise ValueError(f"initial_gains {self.initial_gains.tolist()} make the observer "
                              f"unstable")
         self._filter = DiscreteSystem.from_sos(self.highpass.sos(self.fs))
@@ -223,7 +255,7 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32),
                                             dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (d,), dtype=np.float32)
-        self._simulators: dict[tuple[float, ...], tuple[RecoveryObserver, FOHSystem | None]] = {}
+        self._simulators: dict[tuple[float, ...], _Stage] = {}
         self._drive: SegmentedDrive | None = None
 
     # -- units --------------------------------------------------------------------------
@@ -255,34 +287,47 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._recovered_hp.copy()
 
     # -- the streaming observer ---------------------------------------------------------
-    def _observer(self, gains: np.ndarray) -> tuple[RecoveryObserver, FOHSystem | None]:
+    def _observer(self, gains: np.ndarray) -> _Stage:
+        """The recovery of these gains as a stage (cached): ``(h, feedthrough, simulator,
+        stability margin)``, the simulator None when unstable."""
         key = tuple(gains.tolist())
         if key not in self._simulators:
             if len(self._simulators) >= _CACHE_SIZE:
                 self._simulators.pop(next(iter(self._simulators)))
-            observer = RecoveryObserver(self.model, gains[0], gains[1:])
-            simulator = observer.simulator(self.fs) if observer.is_stable else None
-            self._simulators[key] = (observer, simulator)
+            if self.method == "tyre-force":
+                # q = zu'' drives the leaky integrator; a zs'' + b zu'' is fed through.
+                recovery = TyreForceRecovery.from_parameters(gains)
+                stage = _Stage(np.array([0.0, 1.0]), np.array([recovery.a, recovery.b]),
+                               recovery.integrator(self.fs), recovery.leak)
+            else:
+                observer = RecoveryObserver(self.model, gains[0], gains[1:])
+                simulator = observer.simulator(self.fs) if observer.is_stable else None
+                stage = _Stage(gains[1:], None, simulator, observer.stability_margin)
+            self._simulators[key] = stage
         return self._simulators[key]
 
-    def _run_window(self, index: int, gains: np.ndarray, simulator: FOHSystem) -> None:
-        """Run window ``index`` (0 is the lead-in) on ``simulator``, carrying every state."""
+    def _run_window(self, index: int, stage: _Stage) -> None:
+        """Run window ``index`` (0 is the lead-in) on ``stage``, carrying every state."""
         drive = self.drive
         span = slice(index * self.window, (index + 1) * self.window)
         measured = drive.measured[:, span]
-        h = gains[1:]
-        q = h @ measured
+        simulator = stage.simulator
+        q = stage.h @ measured
         if self._xi is None:  # the drive's start: the observer at rest
             xi = simulator.shifted_state(None, q[0])
-        elif simulator is self._simulator:
+        elif stage is self._stage:
             xi = self._xi
         else:  # new gains: the same physical state, in the new system's coordinates
-            old_q0 = self._gains[1:] @ measured[:, 0]
-            xi = simulator.shifted_state(self._simulator.physical_state(self._xi, old_q0), q[0])
+            old = self._stage
+            old_q0 = old.h @ measured[:, 0]
+            xi = simulator.shifted_state(old.simulator.physical_state(self._xi, old_q0), q[0])
         recovered, self._xi = simulator.discrete.simulate(q, xi)
-        filtered, self._z = self._filter.simulate(recovered[0], self._z)
+        road = recovered[0]
+        if stage.feedthrough is not None:
+            road = road + stage.feedthrough @ measured
+        filtered, self._z = self._filter.simulate(road, self._z)
         self._recovered_hp[span] = filtered[0]
-        self._simulator, self._gains = simulator, gains
+        self._stage = stage
 
     def _observation(self, index: int, unit: np.ndarray) -> np.ndarray:
         span = slice(index * self.window, (index + 1) * self.window)
@@ -303,11 +348,11 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         self._true_hp = self._filter.simulate(self._drive.road)[0][0]
         self._recovered_hp = np.full(self._drive.n_samples, np.nan)
         self._xi, self._z = None, np.zeros(self._filter.n_states)
-        self._simulator, self._gains = None, None
+        self._stage: _Stage | None = None
         self._index, self._done = 0, False
         self._unit = self.bounds.to_unit(self.initial_gains)
         self._last_info: dict[str, Any] | None = None
-        self._run_window(0, self.initial_gains, self._observer(self.initial_gains)[1])
+        self._run_window(0, self._observer(self.initial_gains))
         return self._observation(0, self._unit), {"road_class": self._drive.class_at(0.0),
                                                   "gains": self.initial_gains.copy()}
 
@@ -322,10 +367,14 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         self._index += 1
         index = self._index
         span = slice(index * self.window, (index + 1) * self.window)
-        observer, simulator = self._observer(gains)
+        stage = self._observer(gains)
+        simulator = stage.simulator
+        named = ({"a": float(gains[0]), "b": float(gains[1]), "leak": float(gains[2])}
+                 if self.method == "tyre-force" else
+                 {"G": float(gains[0]), "H": gains[1:].copy()})
         info: dict[str, Any] = {
-            "gains": gains, "G": float(gains[0]), "H": gains[1:].copy(),
-            "stability_margin": observer.stability_margin,
+            "gains": gains, **named,
+            "stability_margin": stage.margin,
             "unstable": simulator is None, "action_clipped": bool(np.any(clipped != unit)),
             "time": span.start / self.fs,
             "speed": float(np.mean(self.drive.speed[span])),
@@ -341,7 +390,7 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
             reward = -UNSTABLE_PENALTY * windows_left
             terminated, truncated = True, False
         else:
-            self._run_window(index, gains, simulator)
+            self._run_window(index, stage)
             error_energy = float(np.sum((self._recovered_hp[span] - true) ** 2))
             penalty = error_energy / true_energy if true_energy > 0 else UNSTABLE_PENALTY
             penalty = min(penalty, UNSTABLE_PENALTY) if np.isfinite(penalty) else UNSTABLE_PENALTY
@@ -366,7 +415,9 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         if info is None:
             title = "lead-in window (initial gains)"
         else:
-            gains = f"G={info['G']:.3g}, H=[{', '.join(f'{h:.3g}' for h in info['H'])}]"
+            gains = (f"a={info['a']:.4g}, b={info['b']:.4g}, leak={info['leak']:.3g}"
+                     if self.method == "tyre-force" else
+                     f"G={info['G']:.3g}, H=[{', '.join(f'{h:.3g}' for h in info['H'])}]")
             title = (f"{gains}: unstable observer" if info["unstable"] else
                      f"{gains}, relative RMS error {100 * info['relative_rms']:.1f} %")
         last = self._index * self.window / self.fs

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from road_env.filters import HighPass
-from road_env.gains import GainBounds
+from road_env.gains import GainBounds, TyreForceBounds
 from road_env.scenarios import Randomisation
 from road_env.statespace import SENSOR_SETS
 from road_env.vehicle import QuarterCar, get_preset
@@ -127,6 +127,23 @@ def make_bounds(sensors: Any, g_range: Any, h_range: Any) -> GainBounds:
     """The gain bounds, checked."""
     check_choice("sensors", sensors, SENSOR_SETS)
     return GainBounds(sensors, check_pair("g_range", g_range), check_pair("h_range", h_range))
+
+
+#: Values of the environments' ``method`` argument: the recovery structure.
+METHODS = ("observer", "tyre-force")
+
+
+def make_method_bounds(method: Any, sensors: Any, g_range: Any, h_range: Any, car: QuarterCar,
+                       ratio_span: Any, leak_range: Any) -> GainBounds | TyreForceBounds:
+    """The action's bounds for the recovery structure ``method``, checked."""
+    check_choice("method", method, METHODS)
+    if method == "observer":
+        return make_bounds(sensors, g_range, h_range)
+    if sensors != "both":
+        raise ValueError(f"method='tyre-force' needs sensors='both' (it measures the tyre "
+                         f"force with both accelerometers), got sensors={sensors!r}")
+    return TyreForceBounds.around(car, check_positive("ratio_span", ratio_span),
+                                  check_pair("leak_range", leak_range))
 
 
 def check_action(action: Any, dimension: int) -> np.ndarray:

@@ -15,8 +15,8 @@ from road_env.envs.config import (
     check_choice,
     check_count,
     check_positive,
-    make_bounds,
     make_highpass,
+    make_method_bounds,
     make_randomisation,
     resolve_car,
 )
@@ -24,7 +24,14 @@ from road_env.envs.drives import draw_plant_road_set
 from road_env.envs.plant import make_plant
 from road_env.envs.rendering import road_image
 from road_env.features import FeatureSpec, feature_names, window_features
-from road_env.gains import DEFAULT_G_RANGE, DEFAULT_H_RANGE, GainBounds
+from road_env.gains import (
+    DEFAULT_G_RANGE,
+    DEFAULT_H_RANGE,
+    DEFAULT_LEAK_RANGE,
+    DEFAULT_RATIO_SPAN,
+    GainBounds,
+    TyreForceBounds,
+)
 from road_env.lti import GRANULE
 from road_env.penalties import (
     DEFAULT_FREQUENCIES_HZ,
@@ -33,6 +40,7 @@ from road_env.penalties import (
 )
 from road_env.scenarios import RoadSet
 from road_env.statespace import sensor_names
+from road_env.tyre_force_penalties import TyreForceFrequencyPenalty, TyreForcePenalty
 
 __all__ = ["MAX_BAND_RMS", "PENALTY_KINDS", "GainScenario", "GainSelectionEnv", "make_feature_spec"]
 
@@ -72,19 +80,24 @@ class GainScenario:
     ----------
     road_set : RoadSet
         The drives, truncated to what is scored (a whole number of 32-sample blocks).
-    time_penalty : TimeDomainPenalty
+    time_penalty : TimeDomainPenalty or TyreForcePenalty
         The time-domain penalty on ``road_set`` (always built: it gives the relative RMS
-        error and the image even when the frequency-domain penalty is the reward).
-    frequency_penalties : tuple of FrequencyDomainPenalty, or None
+        error and the image even when the frequency-domain penalty is the reward), of the
+        recovery structure: the observer's, or the tyre-force recovery's.
+    frequency_penalties : tuple of FrequencyDomainPenalty or TyreForceFrequencyPenalty, or None
         With ``penalty="frequency"``: one per drive, each with that drive's true car as the
         plant; the penalty is their mean.
+    method : {"observer", "tyre-force"}
+        The recovery structure, from the type of ``time_penalty``; the candidates are
+        ``[G, H...]`` or ``[a, b, leak]``.
     observation : numpy.ndarray
         The observation of the episode (see :class:`GainSelectionEnv`).
     """
 
-    def __init__(self, road_set: RoadSet, time_penalty: TimeDomainPenalty,
-                 frequency_penalties: tuple[FrequencyDomainPenalty, ...] | None,
+    def __init__(self, road_set: RoadSet, time_penalty: TimeDomainPenalty | TyreForcePenalty,
+                 frequency_penalties: tuple[Any, ...] | None,
                  observation: np.ndarray) -> None:
+        self.method = "tyre-force" if isinstance(time_penalty, TyreForcePenalty) else "observer"
         self.time_penalty = time_penalty
         self.road_set = time_penalty.road_set
         self.frequency_penalties = frequency_penalties
@@ -96,6 +109,14 @@ class GainScenario:
 
     def _check_population(self, gains: np.ndarray) -> np.ndarray:
         gains = np.asarray(gains, dtype=float)
+        if self.method == "tyre-force":
+            if gains.ndim != 2 or gains.shape[1] != 3:
+                raise ValueError(f"parameters must have shape (n_candidates, 3): a = ms/kt, "
+                                 f"b = mu/kt, leak, got {gains.shape}")
+            if not (np.all(np.isfinite(gains)) and np.all(gains > 0)):
+                raise ValueError(f"tyre-force parameters must be positive and finite, "
+                                 f"got {gains.tolist()}")
+            return gains
         width = 1 + self.road_set.measured.shape[1]
         if gains.ndim != 2 or gains.shape[1] != width:
             raise ValueError(f"gains must have shape (n_candidates, {width}): G then one H per "
@@ -109,16 +130,20 @@ class GainScenario:
     def evaluate(self, gains: np.ndarray) -> dict[str, Any]:
         """Score one candidate ``[G, H...]`` (physical units): the ``info`` of a step."""
         gains = self._check_population(np.reshape(gains, (1, -1)))[0]
-        result = self.time_penalty.evaluate(gains[0], gains[1:])
+        if self.method == "tyre-force":
+            result = self.time_penalty.evaluate(gains)
+            named = {"a": float(gains[0]), "b": float(gains[1]), "leak": float(gains[2])}
+        else:
+            result = self.time_penalty.evaluate(gains[0], gains[1:])
+            named = {"G": float(gains[0]), "H": gains[1:].copy()}
         if self.frequency_penalties is None:
             penalty, parts = result.penalty, result.per_road
         else:
-            parts = np.array([p(gains[0], gains[1:]) for p in self.frequency_penalties])
+            parts = np.array([self._frequency(p, gains) for p in self.frequency_penalties])
             penalty = float(np.mean(parts))
         return {
             "gains": gains,
-            "G": float(gains[0]),
-            "H": gains[1:].copy(),
+            **named,
             "penalty": float(penalty),
             "per_road": parts,
             "time_penalty": result.penalty,
@@ -136,16 +161,27 @@ class GainScenario:
         gains = self._check_population(gains)
         if self.frequency_penalties is None:
             return self.time_penalty.batch(gains)
-        return np.array([np.mean([p(row[0], row[1:]) for p in self.frequency_penalties])
+        return np.array([np.mean([self._frequency(p, row) for p in self.frequency_penalties])
                          for row in gains])
+
+    def _frequency(self, penalty: Any, gains: np.ndarray) -> float:
+        return penalty(gains) if self.method == "tyre-force" else penalty(gains[0], gains[1:])
+
+    def error(self, gains: np.ndarray) -> np.ndarray:
+        """``hp(recovered) - hp(true)`` of every drive for one candidate (physical units)."""
+        gains = np.asarray(gains, dtype=float).reshape(-1)
+        if self.method == "tyre-force":
+            return self.time_penalty.error(gains)
+        return self.time_penalty.error(gains[0], gains[1:])
 
 
 class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
 
-    Choose the gains ``(G, H)`` of the road-recovery observer once, and be scored on a
-    batch of randomised drives: a one-step episode (a contextual bandit). On ``reset`` the
+    Choose the gains ``(G, H)`` of the road-recovery observer (or, with
+    ``method="tyre-force"``, the parameters of the tyre-force recovery) once, and be scored
+    on a batch of randomised drives: a one-step episode (a contextual bandit). On ``reset`` the
     environment draws, from ``self.np_random`` only, ``n_roads`` drives, each with an ISO
     8608 road class, a constant speed, a true car whose parameters lie within
     ``parameter_spread`` of the nominal car, and white accelerometer noise. The observer
@@ -162,9 +198,19 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
     | 0   | ``G``, forgetting rate of the road state | 0.05 - 20 1/s |
     | 1.. | ``H`` of each accelerometer (sprung, then unsprung) | 0.01 - 1000 |
 
+    With ``method="tyre-force"`` (:class:`road_env.TyreForceRecovery`, sensors ``"both"``
+    only): ``Box(-1, 1, (3,), float32)`` on the log scale of
+    :class:`road_env.TyreForceBounds`, centred on the nominal car's ratios:
+
+    | Num | Action | Physical range (default) |
+    |-----|--------|--------------------------|
+    | 0   | ``a = ms / kt``, s^2 | nominal / 2 - nominal * 2 (thesis car: 1/300 s^2) |
+    | 1   | ``b = mu / kt``, s^2 | nominal / 2 - nominal * 2 (thesis car: 1/3000 s^2) |
+    | 2   | ``leak`` of the double integration | 0.001 - 1 1/s |
+
     Out-of-range actions are clipped to ``[-1, 1]`` (``info["action_clipped"]`` says so);
     NaN, infinite or wrong-shape actions raise ``ValueError``. ``action_to_gains`` and
-    ``gains_to_action`` convert both ways.
+    ``gains_to_action`` convert both ways (physical ``[G, H...]`` or ``[a, b, leak]``).
 
     ## Observation Space
 
@@ -186,7 +232,12 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
     over the episode's true cars as plants. Unstable gains score
     :data:`road_env.UNSTABLE_PENALTY` (1000, finite). ``info`` carries ``gains`` (physical
     ``[G, H...]``), ``G``, ``H``, ``penalty``, ``per_road`` (its parts), ``time_penalty``,
-    ``relative_rms``, ``stability_margin`` (1/s), ``unstable``, ``action_clipped``.
+    ``relative_rms``, ``stability_margin`` (1/s), ``unstable``, ``action_clipped``. With
+    ``method="tyre-force"`` the same penalties of the tyre-force recovery
+    (:class:`road_env.TyreForcePenalty` on the same samples and high-pass, or
+    :class:`road_env.TyreForceFrequencyPenalty`); ``info`` has ``a``, ``b``, ``leak`` in
+    place of ``G`` and ``H``, ``stability_margin`` is the leak rate and ``unstable`` is
+    always False (the recovery has no feedback).
 
     ## Starting State
 
@@ -211,7 +262,10 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
       ``use_phase`` (True) of the frequency-domain one; ``transient_s`` (2) and ``tail_s``
       (0.5) of the time-domain one.
     - ``highpass_cutoff_hz`` (0.5), ``highpass_order`` (4): the Butterworth high-pass.
-    - ``g_range`` (``(0.05, 20)``), ``h_range`` (``(0.01, 1000)``): the gain bounds.
+    - ``method``: the recovery structure, ``"observer"`` (default) or ``"tyre-force"``.
+    - ``g_range`` (``(0.05, 20)``), ``h_range`` (``(0.01, 1000)``): the gain bounds (observer).
+    - ``ratio_span`` (2), ``leak_range`` (``(0.001, 1)`` 1/s): the tyre-force bounds, ratios
+      from nominal / span to nominal * span.
     - ``feature_spec``: a :class:`road_env.features.FeatureSpec` or its fields.
     - ``plant``: what makes the measurements: ``"linear"`` (default), ``"nonlinear"``
       (asymmetric damper, progressive spring, bump stop, tyre lift-off) or ``"half-car"``
@@ -246,11 +300,15 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
                  g_range: tuple[float, float] = DEFAULT_G_RANGE,
                  h_range: tuple[float, float] = DEFAULT_H_RANGE,
                  feature_spec: Any = None, plant: str = "linear",
+                 method: str = "observer", ratio_span: float = DEFAULT_RATIO_SPAN,
+                 leak_range: tuple[float, float] = DEFAULT_LEAK_RANGE,
                  render_mode: str | None = None) -> None:
         self.render_mode = check_choice("render_mode", render_mode,
                                         (None, *self.metadata["render_modes"]))
         self.car = resolve_car(vehicle)
-        self.bounds: GainBounds = make_bounds(sensors, g_range, h_range)
+        self.bounds: GainBounds | TyreForceBounds = make_method_bounds(
+            method, sensors, g_range, h_range, self.car, ratio_span, leak_range)
+        self.method = method
         self.sensors = sensors
         self.fs = check_positive("fs", fs)
         self.duration = check_positive("duration", duration)
@@ -271,7 +329,7 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
                              f"tail_s={self.tail_s}")
         if self.penalty_kind == "frequency":
             # Built once here so that bad frequencies fail now, not at the first reset.
-            FrequencyDomainPenalty(self.car, sensors, frequencies_hz, use_phase)
+            self._frequency_penalty(frequencies_hz, use_phase, None)
         self.frequencies_hz = tuple(np.atleast_1d(np.asarray(frequencies_hz, float)).tolist())
         self.use_phase = bool(use_phase)
         self.feature_spec = make_feature_spec(feature_spec)
@@ -290,9 +348,16 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
         self._scenario: GainScenario | None = None
         self._last_info: dict[str, Any] | None = None
 
+    def _frequency_penalty(self, frequencies_hz: Any, use_phase: bool, plant_car: Any) -> Any:
+        if self.method == "tyre-force":
+            return TyreForceFrequencyPenalty(self.car, frequencies_hz, use_phase, plant_car)
+        return FrequencyDomainPenalty(self.car, self.sensors, frequencies_hz, use_phase,
+                                      plant_car=plant_car)
+
     # -- units --------------------------------------------------------------------------
     def action_to_gains(self, action: np.ndarray) -> np.ndarray:
-        """Physical ``[G, H...]`` of an action (or a population ``(P, d)``), clipped to the box."""
+        """Physical ``[G, H...]`` (or ``[a, b, leak]``) of an action (or a population
+        ``(P, d)``), clipped to the box."""
         return self.bounds.to_physical(action)
 
     def gains_to_action(self, gains: np.ndarray) -> np.ndarray:
@@ -304,13 +369,13 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
         road_set = draw_plant_road_set(rng, self.plant, self.n_roads, duration=self.duration,
                                        fs=self.fs, sensors=self.sensors, car=self.car,
                                        randomisation=self.randomisation)
-        time_penalty = TimeDomainPenalty(road_set, self.car, highpass=self.highpass,
-                                         transient_s=self.transient_s, tail_s=self.tail_s)
+        penalty_class = TyreForcePenalty if self.method == "tyre-force" else TimeDomainPenalty
+        time_penalty = penalty_class(road_set, self.car, highpass=self.highpass,
+                                     transient_s=self.transient_s, tail_s=self.tail_s)
         frequency = None
         if self.penalty_kind == "frequency":
-            frequency = tuple(FrequencyDomainPenalty(self.car, self.sensors,
-                                                     self.frequencies_hz, self.use_phase,
-                                                     plant_car=car) for car in road_set.cars)
+            frequency = tuple(self._frequency_penalty(self.frequencies_hz, self.use_phase, car)
+                              for car in road_set.cars)
         scored = time_penalty.road_set  # the drives as scored (whole super-blocks)
         features = [window_features(self.feature_spec, measured, self.fs, speed, np.empty(0))
                     for measured, speed in zip(scored.measured, scored.speeds, strict=True)]
@@ -370,11 +435,14 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
         recovered, title = None, "no gains yet"
         info = self._last_info
         if info is not None:
-            gains = f"G={info['G']:.3g}, H=[{', '.join(f'{h:.3g}' for h in info['H'])}]"
+            if self.method == "tyre-force":
+                gains = f"a={info['a']:.4g}, b={info['b']:.4g}, leak={info['leak']:.3g}"
+            else:
+                gains = f"G={info['G']:.3g}, H=[{', '.join(f'{h:.3g}' for h in info['H'])}]"
             if info["unstable"]:
                 title = f"{gains}: unstable observer"
             else:
-                recovered = penalty.error(info["G"], info["H"])[0] + true_hp
+                recovered = self._scenario.error(info["gains"])[0] + true_hp
                 rms = np.sqrt(info["per_road"][0]) if self.penalty_kind == "time" else None
                 title = gains + (f", relative RMS error {100 * rms:.1f} %" if rms is not None
                                  else f", penalty {info['penalty']:.3g}")
