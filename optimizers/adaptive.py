@@ -62,6 +62,8 @@ def make_env(settings: ProblemSettings, duration: float | None = None) -> Adapti
                            duration=duration, fs=settings.fs, noise_std=r.noise_std,
                            parameter_spread=r.parameter_spread, waviness=r.waviness,
                            band=r.band, g_range=settings.g_range, h_range=settings.h_range,
+                           method=settings.method, ratio_span=settings.ratio_span,
+                           leak_range=settings.leak_range,
                            # A half car needs one speed per drive; these drives change it.
                            plant=settings.plant if settings.plant != "half-car" else "linear")
 

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from road_env.gains import GainBounds
+from road_env.gains import GainBounds, TyreForceBounds
 
 __all__ = [
     "BatchObjective",
@@ -57,8 +57,9 @@ class Problem:
 
     Parameters
     ----------
-    bounds : GainBounds
-        Physical bounds of ``[G, H...]`` and the log-scaled unit box.
+    bounds : GainBounds or TyreForceBounds
+        Physical bounds of ``[G, H...]`` (or the tyre-force ``[a, b, leak]``) and the
+        log-scaled unit box.
     objective : callable
         Physical gains ``(P, d)`` -> penalties ``(P,)``, deterministic (the same gains give
         the same penalty whatever the batch or the process).
@@ -74,10 +75,11 @@ class Problem:
     counter and the history. It is not reentrant: one run at a time.
     """
 
-    def __init__(self, bounds: GainBounds, objective: BatchObjective, *,
+    def __init__(self, bounds: GainBounds | TyreForceBounds, objective: BatchObjective, *,
                  chunk_size: int | None = None, name: str = "") -> None:
-        if not isinstance(bounds, GainBounds):
-            raise ValueError(f"bounds must be a road_env.GainBounds, got {type(bounds).__name__}")
+        if not isinstance(bounds, (GainBounds, TyreForceBounds)):
+            raise ValueError(f"bounds must be a road_env.GainBounds or TyreForceBounds, got "
+                             f"{type(bounds).__name__}")
         if not callable(objective):
             raise ValueError(f"objective must be callable, got {type(objective).__name__}")
         if chunk_size is not None and (not isinstance(chunk_size, int) or chunk_size < 1):

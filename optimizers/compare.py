@@ -34,7 +34,14 @@ from optimizers.adaptive import (
 from optimizers.base import Result
 from optimizers.comparison import REFERENCE_NAME, Comparison, Run
 from optimizers.export import HeldOut, export_policy_winner, export_static
-from optimizers.problem import ProblemSettings, TestScore, TestScorer, build_problem, warm_up
+from optimizers.problem import (
+    METHODS,
+    ProblemSettings,
+    TestScore,
+    TestScorer,
+    build_problem,
+    warm_up,
+)
 from optimizers.reference import kalman_reference
 from optimizers.registry import registry
 from optimizers.reporting import (
@@ -85,6 +92,7 @@ examples:
   python -m optimizers.compare                      every optimiser, default budget and seeds
   python -m optimizers.compare --quick              a smaller problem, under a minute
   python -m optimizers.compare --sensors both       both accelerometers (nearly degenerate)
+  python -m optimizers.compare --method tyre-force  tune the tyre-force recovery (both sensors)
   python -m optimizers.compare --set rl.timesteps=20000   train the RL policy longer
   python -m optimizers.compare --optimizers ga,cmaes --budget 500 --seeds 5
   python -m optimizers.compare --workers 2          populations evaluated in 2 processes
@@ -282,7 +290,13 @@ def build_parser() -> argparse.ArgumentParser:
              "ga.selection=random, cmaes.sigma0=0.3, nelder-mead.step=0.1, "
              "ga+nelder-mead.ga_fraction=0.7")
     parser.add_argument(
-        "--sensors", choices=SENSOR_SETS, default=DEFAULT_SENSORS, help=SENSORS_HELP)
+        "--sensors", choices=SENSOR_SETS, default=None, help=SENSORS_HELP)
+    parser.add_argument(
+        "--method", choices=METHODS, default="observer",
+        help="the recovery structure tuned: the observer's gains G, H (default) or the "
+             "tyre-force recovery's ratios ms/kt, mu/kt and leak rate (needs both "
+             "accelerometers, so --sensors defaults to both; the rl plug-in, whose policy "
+             "chooses observer gains, is left out)")
     parser.add_argument(
         "--plant", choices=list(PLANTS), default="linear",
         help="the vehicle behind the data: the linear quarter car (default), the nonlinear "
@@ -329,11 +343,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.workers < 0:
         parser.error(f"--workers must be >= 0, got {args.workers}")
+    tyre_force = args.method == "tyre-force"
+    sensors = args.sensors or ("both" if tyre_force else DEFAULT_SENSORS)
+    if tyre_force and sensors != "both":
+        parser.error(f"--method tyre-force needs both accelerometers, got --sensors {sensors}")
     settings = (QUICK_SETTINGS if args.quick else ProblemSettings()).with_(
-        sensors=args.sensors, plant=args.plant)
+        sensors=sensors, plant=args.plant, method=args.method)
     budget = args.budget or (QUICK_BUDGET if args.quick else DEFAULT_BUDGET)
     seeds = args.seeds or list(range(QUICK_SEEDS if args.quick else DEFAULT_SEEDS))
-    names = args.optimizers or list(registry.names())
+    names = args.optimizers or [name for name in registry.names()
+                                if not (tyre_force and registry.get(name).trains_policy)]
+    if tyre_force and any(registry.get(name).trains_policy for name in names):
+        parser.error("--method tyre-force: a policy optimiser (rl) chooses observer gains; "
+                     "leave it out of --optimizers")
     options = _options(args.options)
     if args.quick:  # the quick defaults, under anything --set says
         options = {name: QUICK_OPTIONS.get(name, {}) | options.get(name, {})

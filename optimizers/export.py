@@ -5,7 +5,8 @@ and sensors they were tuned for, the sample rate and high-pass of the problem, a
 :class:`road_env.gainfile.Provenance` with the optimiser, the seed, the held-out scores
 and, in ``notes``, the problem settings as JSON (so a file says what it was tuned on).
 
-* Static winner: one file, its gains.
+* Static winner: one file, its gains (for ``method="tyre-force"``, a tyre-force file of
+  the winner's ``[a, b, leak]``).
 * Policy winner (the adaptive policy beat every static gains on the held-out changing
   drives): a policy file whose ``policy`` is the :class:`road_env.MLPPolicy` and whose
   ``G``/``H`` (the runtime's starting gains) are the best static gains, and beside it
@@ -26,6 +27,7 @@ from optimizers.problem import ProblemSettings, TestScore
 from road_env.filters import HighPass
 from road_env.gainfile import GainFile, Provenance, write_gain_file
 from road_env.policy import MLPPolicy
+from road_env.tyre_force import TyreForceRecovery
 
 __all__ = ["HeldOut", "export_policy_winner", "export_static", "static_gain_file", "static_path"]
 
@@ -80,6 +82,10 @@ def static_gain_file(result: Result, settings: ProblemSettings, held_out: HeldOu
                             heldout_relative_rms=held_out.relative_rms,
                             heldout_roads=held_out.roads, seed=result.seed,
                             notes=_notes(settings, result, held_out, comment))
+    if settings.method == "tyre-force":
+        return GainFile.create_tyre_force(settings.car, settings.fs,
+                                          TyreForceRecovery.from_parameters(gains),
+                                          highpass=highpass, provenance=provenance)
     return GainFile.create(settings.car, settings.sensors, gains[0], gains[1:], settings.fs,
                            highpass=highpass, provenance=provenance)
 

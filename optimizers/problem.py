@@ -11,6 +11,10 @@ process (local or on a Dask cluster) rebuilds the same road set from it instead 
 megabytes of roads, once per worker thread (:class:`road_env.TimeDomainPenalty` keeps
 scratch buffers and is not thread-safe).
 
+``method="tyre-force"`` swaps the recovery structure: the same drives, windows and
+high-pass, scored by :class:`road_env.TyreForcePenalty` over the parameters ``[a, b, leak]``
+of :class:`road_env.TyreForceBounds` (the optimisers see the same unit box either way).
+
 To train on another objective (the GainSelection environment's batched path, say), pass
 ``objective=`` to :func:`build_problem`: a picklable callable from physical gains
 ``(P, d)`` to penalties ``(P,)``.
@@ -29,7 +33,14 @@ from optimizers.reference import iri_per_drive
 from road_env.envs.drives import draw_plant_road_set
 from road_env.envs.plant import PLANTS, make_plant
 from road_env.filters import HighPass
-from road_env.gains import DEFAULT_G_RANGE, DEFAULT_H_RANGE, GainBounds
+from road_env.gains import (
+    DEFAULT_G_RANGE,
+    DEFAULT_H_RANGE,
+    DEFAULT_LEAK_RANGE,
+    DEFAULT_RATIO_SPAN,
+    GainBounds,
+    TyreForceBounds,
+)
 from road_env.penalties import (
     DEFAULT_FREQUENCIES_HZ,
     FrequencyDomainPenalty,
@@ -37,9 +48,11 @@ from road_env.penalties import (
 )
 from road_env.scenarios import Randomisation, RoadSet
 from road_env.statespace import SENSOR_SETS
+from road_env.tyre_force_penalties import TyreForceFrequencyPenalty, TyreForcePenalty
 from road_env.vehicle import THESIS_CAR, QuarterCar
 
 __all__ = [
+    "METHODS",
     "ProblemSettings",
     "TestScore",
     "TestScorer",
@@ -48,6 +61,10 @@ __all__ = [
     "single_threaded_blas",
     "warm_up",
 ]
+
+
+#: Recovery structures a problem can tune.
+METHODS = ("observer", "tyre-force")
 
 
 @dataclass(frozen=True)
@@ -102,8 +119,18 @@ class ProblemSettings:
     tail_s: float = 0.5
     frequencies_hz: tuple[float, ...] = DEFAULT_FREQUENCIES_HZ
     plant: str = "linear"
+    method: str = "observer"
+    ratio_span: float = DEFAULT_RATIO_SPAN
+    leak_range: tuple[float, float] = DEFAULT_LEAK_RANGE
 
     def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"ProblemSettings.method: unknown method {self.method!r}; "
+                             f"choose one of {list(METHODS)}")
+        if self.method == "tyre-force" and self.sensors != "both":
+            raise ValueError(f"ProblemSettings: method 'tyre-force' needs sensors 'both', "
+                             f"got {self.sensors!r}")
+        object.__setattr__(self, "leak_range", tuple(float(v) for v in self.leak_range))
         if self.plant not in PLANTS:
             raise ValueError(f"ProblemSettings.plant: unknown plant {self.plant!r}; "
                              f"choose one of {list(PLANTS)}")
@@ -131,7 +158,9 @@ class ProblemSettings:
         self.bounds  # noqa: B018  (validates the ranges)
 
     @property
-    def bounds(self) -> GainBounds:
+    def bounds(self) -> GainBounds | TyreForceBounds:
+        if self.method == "tyre-force":
+            return TyreForceBounds.around(self.car, self.ratio_span, self.leak_range)
         return GainBounds(self.sensors, self.g_range, self.h_range)
 
     def with_(self, **changes: object) -> ProblemSettings:
@@ -152,7 +181,10 @@ class ProblemSettings:
                     "band": list(self.randomisation.band)},
                 "g_range": list(self.g_range), "h_range": list(self.h_range),
                 "transient_s": self.transient_s, "tail_s": self.tail_s,
-                "frequencies_hz": list(self.frequencies_hz), "plant": self.plant}
+                "frequencies_hz": list(self.frequencies_hz), "plant": self.plant,
+                "method": self.method,
+                **({"ratio_span": self.ratio_span, "leak_range": list(self.leak_range)}
+                   if self.method == "tyre-force" else {})}
 
     def _roads(self, seed: int, n_roads: int) -> RoadSet:
         # The same drives and true cars whatever the plant; only the measurements differ.
@@ -169,9 +201,11 @@ class ProblemSettings:
         """The held-out test drives."""
         return self._roads(self.test_seed, self.n_test_roads)
 
-    def penalty(self, road_set: RoadSet) -> TimeDomainPenalty:
-        return TimeDomainPenalty(road_set, self.car, transient_s=self.transient_s,
-                                 tail_s=self.tail_s)
+    def penalty(self, road_set: RoadSet) -> TimeDomainPenalty | TyreForcePenalty:
+        """The time-domain penalty of the settings' recovery structure on ``road_set``."""
+        penalty_class = TyreForcePenalty if self.method == "tyre-force" else TimeDomainPenalty
+        return penalty_class(road_set, self.car, transient_s=self.transient_s,
+                             tail_s=self.tail_s)
 
 
 # One training penalty per (thread, settings): built once, reused by every batch.
@@ -279,20 +313,29 @@ class TestScorer:
         self.settings = settings
         self.road_set_full = settings.test_roads()
         self.penalty = settings.penalty(self.road_set_full)
-        self.frequency = FrequencyDomainPenalty(settings.car, settings.sensors,
-                                                settings.frequencies_hz)
+        self.method = settings.method
+        if self.method == "tyre-force":
+            self.frequency = TyreForceFrequencyPenalty(settings.car, settings.frequencies_hz)
+        else:
+            self.frequency = FrequencyDomainPenalty(settings.car, settings.sensors,
+                                                    settings.frequencies_hz)
         self._true_iri: np.ndarray | None = None
 
-    def score(self, gains: np.ndarray) -> TestScore:
-        """Score physical gains ``[G, H...]``."""
+    def _split(self, gains: np.ndarray) -> tuple:
+        """The arguments the penalties take: ``(G, H)``, or ``([a, b, leak],)``."""
         gains = np.asarray(gains, dtype=float).reshape(-1)
-        result = self.penalty.evaluate(gains[0], gains[1:])
+        return (gains,) if self.method == "tyre-force" else (gains[0], gains[1:])
+
+    def score(self, gains: np.ndarray) -> TestScore:
+        """Score physical gains ``[G, H...]`` (tyre-force: ``[a, b, leak]``)."""
+        gains = np.asarray(gains, dtype=float).reshape(-1)
+        result = self.penalty.evaluate(*self._split(gains))
         iri_error = math.nan
         if result.stable:
             iri_error = self.iri_error_percent(self.recovered_highpassed(gains))
         return TestScore(penalty=result.penalty,
                          relative_rms_percent=100.0 * result.relative_rms,
-                         frequency_penalty=self.frequency(gains[0], gains[1:]),
+                         frequency_penalty=self.frequency(*self._split(gains)),
                          stable=result.stable, per_road=result.per_road,
                          iri_error_percent=iri_error)
 
@@ -314,8 +357,7 @@ class TestScorer:
 
     def recovered_highpassed(self, gains: np.ndarray) -> np.ndarray:
         """``hp(recovered road)`` of every scored test drive: the true one plus the error."""
-        gains = np.asarray(gains, dtype=float).reshape(-1)
-        return self.true_highpassed() + self.penalty.error(gains[0], gains[1:])
+        return self.true_highpassed() + self.penalty.error(*self._split(gains))
 
     @property
     def highpass(self) -> HighPass:

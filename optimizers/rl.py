@@ -197,6 +197,10 @@ class PPOAdaptiveGain(Optimizer):
                 f"problem's objective must be an optimizers.problem.TrainingObjective "
                 f"(build_problem(settings) without objective=), got "
                 f"{type(objective).__name__}")
+        if objective.settings.method != "observer":
+            raise ValueError(f"rl: the adaptive policy chooses observer gains; method "
+                             f"{objective.settings.method!r} is not supported (its gain files "
+                             f"hold no policy)")
         return objective.settings
 
     def train(self, settings: Any, seed: int) -> MLPPolicy:

@@ -161,6 +161,9 @@ class TyreForcePenalty:
         :meth:`road_env.lti.DiscreteSystem.simulate` (the compiled recursion where built).
         By linearity this is ``hp(L zu'') - hp(true)`` of :meth:`HighPass.zero_phase`.
         """
+        for leak in dict.fromkeys(leaks):  # the ones asked for are the last to go
+            if leak in self._leak_terms:
+                self._leak_terms.move_to_end(leak)
         missing = [leak for leak in dict.fromkeys(leaks) if leak not in self._leak_terms]
         road_set = self.road_set
         unsprung = road_set.measured[:, 1, :]

@@ -35,6 +35,16 @@ def test_quadratic_form_equals_the_direct_recovery_and_high_pass(roads, backend)
     np.testing.assert_allclose(batch, [penalty(row) for row in candidates], rtol=1e-12)
 
 
+def test_a_batch_of_more_leak_rates_than_the_cache_holds(roads):
+    penalty = TyreForcePenalty(roads, THESIS_CAR)
+    leaks = np.geomspace(0.001, 1.0, 40)
+    candidates = np.column_stack([np.full(40, 0.0033), np.full(40, 0.00033), leaks])
+    first = penalty.batch(candidates[:20])
+    both = penalty.batch(candidates)  # some cached, some evicted, more than 16 new
+    np.testing.assert_allclose(both[:20], first, rtol=1e-12)
+    np.testing.assert_allclose(both[25], penalty(candidates[25]), rtol=1e-12)
+
+
 def test_scores_the_same_samples_as_the_observer_penalty(roads):
     penalty = TyreForcePenalty(roads, THESIS_CAR, transient_s=1.0, tail_s=0.3)
     observer = TimeDomainPenalty(roads, THESIS_CAR, transient_s=1.0, tail_s=0.3)

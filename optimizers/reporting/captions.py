@@ -16,6 +16,9 @@ if TYPE_CHECKING:
 
 __all__ = ["adaptive_caption", "adaptive_verdict", "caption"]
 
+#: What the caption says of a recovery structure other than the observer.
+_STRUCTURE = {"tyre-force": ", tyre-force recovery (a = ms/kt, b = mu/kt, leak rate)"}
+
 
 def adaptive_verdict(comparison: Comparison) -> str:
     """Whether the adaptive policy beats the best static gains on the changing drives."""
@@ -58,7 +61,8 @@ def adaptive_caption(comparison: Comparison) -> str:
 def caption(comparison: Comparison) -> str:
     s = comparison.settings
     return (f"Training: {s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
-            f"{s.train_seed}), sensors {s.sensors}; test: {s.n_test_roads} held-out drives "
+            f"{s.train_seed}), sensors {s.sensors}"
+            f"{_STRUCTURE.get(s.method, '')}; test: {s.n_test_roads} held-out drives "
             f"(seed {s.test_seed}). Budget {comparison.budget} penalty evaluations, seeds "
             f"{', '.join(map(str, comparison.seeds))}. Test metrics are means over seeds; "
             f"gains are those of each optimiser's best training run. 'evals to "

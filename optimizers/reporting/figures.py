@@ -17,6 +17,7 @@ from optimizers.base import Result
 from optimizers.problem import TestScorer
 from road_env.observer import RecoveryObserver
 from road_env.statespace import quarter_car_model
+from road_env.tyre_force import TyreForceRecovery
 
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
@@ -99,18 +100,25 @@ def plot_recovery(scorer: TestScorer, name: str, gains: np.ndarray, path: Path,
 
 def plot_frequency_response(gains_by_name: Mapping[str, np.ndarray], car, sensors: str,
                             fs: float, marks_hz: Sequence[float], path: Path,
-                            highpass_hz: float | None = None) -> Path:
+                            highpass_hz: float | None = None,
+                            method: str = "observer") -> Path:
     """``|T(j 2 pi f)|`` road to recovered road, on the nominal car, for each optimiser.
 
     Down to 1 mHz: the observer's slow mode (set by ``G`` and ``H``) lies far below the
-    high-pass, where the time-domain penalty cannot see it.
+    high-pass, where the time-domain penalty cannot see it. With ``method="tyre-force"``
+    the gains are ``[a, b, leak]`` of :class:`road_env.TyreForceRecovery`.
     """
     model = quarter_car_model(car, sensors)
     frequencies = np.logspace(-3, np.log10(fs / 2), 600)
     fig, axis = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
     for name, gains in gains_by_name.items():
         gains = np.asarray(gains, dtype=float)
-        response = RecoveryObserver(model, gains[0], gains[1:]).frequency_response(frequencies)
+        if method == "tyre-force":
+            response = TyreForceRecovery.from_parameters(gains).frequency_response(
+                frequencies, model)
+        else:
+            response = RecoveryObserver(model, gains[0], gains[1:]).frequency_response(
+                frequencies)
         axis.loglog(frequencies, np.abs(response), label=name)
     axis.axhline(1.0, color="0.3", linestyle="--", linewidth=1)
     for f in marks_hz:
@@ -139,6 +147,6 @@ def write_figures(comparison: Comparison, out: Path) -> list[Path]:
         plot_frequency_response({n: comparison.best_run(n).result.gains
                                  for n in comparison.runs}, s.car, s.sensors, s.fs,
                                 s.frequencies_hz, out / "frequency_response.png",
-                                highpass_hz=scorer.highpass.cutoff_hz),
+                                highpass_hz=scorer.highpass.cutoff_hz, method=s.method),
     ]
 
