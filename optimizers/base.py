@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from road_env.gains import GainBounds, TyreForceBounds
+from road_env.gains import GainBounds, _LogBox
 
 __all__ = [
     "BatchObjective",
@@ -75,11 +75,11 @@ class Problem:
     counter and the history. It is not reentrant: one run at a time.
     """
 
-    def __init__(self, bounds: GainBounds | TyreForceBounds, objective: BatchObjective, *,
+    def __init__(self, bounds: GainBounds, objective: BatchObjective, *,
                  chunk_size: int | None = None, name: str = "") -> None:
-        if not isinstance(bounds, (GainBounds, TyreForceBounds)):
-            raise ValueError(f"bounds must be a road_env.GainBounds or TyreForceBounds, got "
-                             f"{type(bounds).__name__}")
+        if not isinstance(bounds, _LogBox):
+            raise ValueError(f"bounds must be a log-scaled box such as road_env.GainBounds, "
+                             f"got {type(bounds).__name__}")
         if not callable(objective):
             raise ValueError(f"objective must be callable, got {type(objective).__name__}")
         if chunk_size is not None and (not isinstance(chunk_size, int) or chunk_size < 1):
