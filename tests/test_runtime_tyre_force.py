@@ -141,3 +141,21 @@ def test_cli_runs_a_tyre_force_gain_file(tmp_path, capsys, drive):
     out = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
     np.testing.assert_array_equal(out, run(GAIN_FILES["linear-phase"], accel, times, []))
     assert f"{len(times)} samples in, {len(times)} rows out" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["linear-phase", "causal"])
+def test_a_biased_accelerometer_does_not_make_the_stream_drift(name):
+    # 10 minutes of a constant 0.05 m/s^2 bias on both accelerometers: the leaky
+    # integrator settles at bias / leak^2 (20 m for leak 0.05 1/s, time constant 20 s) and
+    # the high-pass removes that constant, so the road returns to zero (the start-up
+    # transient of the step in bias decays); a pure double integrator would be at 9 km and
+    # growing.
+    gain_file = GAIN_FILES[name]
+    n = round(600 * FS)
+    recoverer = StreamingRecoverer(gain_file)
+    rows = np.vstack([recoverer.push(np.full((n, 2), 0.05)), recoverer.finish()])
+    physical = RECOVERY.integrator(FS).physical_state(recoverer._xi, 0.05)
+    np.testing.assert_allclose(physical, [0.05 / 0.05 ** 2, 0.0], atol=1e-6)
+    assert np.max(np.abs(rows[rows[:, 0] > 300.0, 1])) < 1e-8
+    assert np.max(np.abs(rows[rows[:, 0] > 590.0, 1])) < 1e-11  # and still decaying
+    assert np.max(np.abs(rows[:, 1])) < 2e-3  # the transient: about a millimetre

@@ -1,4 +1,5 @@
-"""Streaming road recovery from a gain file (:mod:`road_env.gainfile`).
+"""Streaming road recovery from a gain file (:mod:`road_env.gainfile`), observer or
+tyre-force (:mod:`road_env.runtime.tyre_force_stage`).
 
 * :class:`StreamingRecoverer` -- the Python API: ``push(accel, times, speed)`` returns the
   ``(time, road)`` rows completed so far, ``finish()`` the last ones, ``save_state`` /

@@ -16,8 +16,9 @@ from road_env.runtime.recoverer import BadSampleError, StreamingRecoverer
 
 DESCRIPTION = """\
 Recover the road profile from a stream of accelerometer samples, with the gains, vehicle
-model, sample rate and high-pass of a gain file (road_env.gainfile). Reads and writes in
-blocks: works on pipes and on files larger than memory.
+model, sample rate and high-pass of a gain file (road_env.gainfile): the observer's, or for
+a file with "method": "tyre-force" the tyre-force recovery (both accelerometers). Reads and
+writes in blocks: works on pipes and on files larger than memory.
 
 input CSV: a header line, then one sample per line. Columns (by name, any order; other
   columns are ignored):
