@@ -112,9 +112,10 @@ def test_gain_file_round_trip_and_the_method_field(tmp_path):
 @pytest.mark.parametrize(("change", "message"), [
     ({"method": "kalman"}, "method: must be one of"),
     ({"sensors": "sprung"}, "sensors: the tyre-force recovery needs both"),
-    ({"tyre_force": {"a": 0.003, "b": 0.0003, "leak": 0.0}}, "tyre_force.leak: must be positive"),
-    ({"tyre_force": {"a": -1.0, "b": 0.0003, "leak": 0.01}}, "tyre_force.a: must be positive"),
+    ({"tyre_force": {"a": 0.003, "b": 0.0003, "leak": 0.0}}, "tyre_force.leak: must be at least"),
+    ({"tyre_force": {"a": -1.0, "b": 0.0003, "leak": 0.01}}, "tyre_force.a: must be at least"),
     ({"tyre_force": {"a": 0.003, "b": 0.0003}}, "tyre_force: missing field"),
+    ({"tyre_force": {"a": 0.003, "b": 50.0, "leak": 0.01}}, "tyre_force.b: must be at most"),
     ({"G": 1.0}, "unknown field"),
 ])
 def test_bad_tyre_force_files_are_refused_naming_the_field(tmp_path, change, message):
