@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 import scipy.signal
+from hypothesis import given
+from hypothesis import strategies as st
 
 import road_env
 from road_env.gainfile import GainFile, read_gain_file, write_gain_file
@@ -12,6 +14,7 @@ from road_env.linear_phase import linear_phase_filter
 from road_env.runtime import StreamingRecoverer
 from road_env.runtime.cli import main
 from road_env.tyre_force import TyreForceRecovery
+from tests import test_runtime_properties as properties
 
 FS = 200.0
 RECOVERY = TyreForceRecovery((0.0031, 0.00036), leak=0.05)
@@ -160,3 +163,49 @@ def test_a_biased_accelerometer_does_not_make_the_stream_drift(name):
     assert np.max(np.abs(rows[rows[:, 0] > 300.0, 1])) < 1e-8
     assert np.max(np.abs(rows[rows[:, 0] > 590.0, 1])) < 1e-11  # and still decaying
     assert np.max(np.abs(rows[:, 1])) < 2e-3  # the transient: about a millimetre
+
+
+# Hostile edits of a tyre-force gain file and of its runtime state: every one is refused
+# with a message naming the file, or runs to finite rows (the properties issue 13 checks
+# for observer files, on the tyre-force layout).
+TYRE_FILE = GainFile.create_tyre_force(road_env.THESIS_CAR, properties.FS, RECOVERY,
+                                       latency_samples=40)
+
+
+@properties.FAST
+@given(path=st.sampled_from(list(properties._paths(TYRE_FILE.to_dict()))[1:]),
+       value=properties.json_values)
+def test_hostile_tyre_force_gain_files(tmp_path_factory, path, value):
+    data = properties._replaced(TYRE_FILE.to_dict(), path, value)
+    target = tmp_path_factory.mktemp("gain") / "gains.json"
+    target.write_text(json.dumps(data, allow_nan=True))
+    try:
+        gain_file = read_gain_file(target)
+    except ValueError as error:
+        assert str(error).startswith(f"{target}: ")
+        return
+    properties._finite_run(StreamingRecoverer(gain_file))
+
+
+def _tyre_state() -> dict:
+    recoverer = StreamingRecoverer(TYRE_FILE, on_bad="hold")
+    recoverer.push(properties.ACCEL[:100], properties.TIMES[:100])
+    return recoverer.state_dict()
+
+
+TYRE_STATE = _tyre_state()
+
+
+@properties.FAST
+@given(path=st.sampled_from(list(properties._paths(TYRE_STATE))[1:]),
+       value=properties.state_values)
+def test_hostile_tyre_force_states(tmp_path_factory, path, value):
+    state = properties._replaced(TYRE_STATE, path, value)
+    target = tmp_path_factory.mktemp("state") / "state.json"
+    target.write_text(json.dumps(state, allow_nan=True))
+    try:
+        recoverer = StreamingRecoverer.from_state(TYRE_FILE, target)
+    except ValueError as error:
+        assert str(error).startswith(f"{target}: ")
+        return
+    properties._finite_run(recoverer)
