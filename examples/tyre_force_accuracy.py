@@ -39,7 +39,7 @@ from optimizers.base import Problem
 from optimizers.problem import ProblemSettings
 from optimizers.reference import iri_per_drive
 from road_env.plants import DEFAULT_HALF_CAR, NonlinearQuarterCar
-from road_env.tyre_force import TyreForceRecovery
+from road_env.tyre_force import DEFAULT_LEAK, TyreForceRecovery
 
 CAR = road_env.THESIS_CAR
 HIGHPASS = road_env.HighPass(0.5, 4)
@@ -79,7 +79,8 @@ def where_wrong(args: argparse.Namespace) -> list[tuple[str, float, float, str]]
     nominal = TyreForceRecovery.from_car(CAR)
     clean = drives(1, n, duration, "C", 20.0)
     row("linear, no noise, leak 0 (the floor)", exact, clean, "FOH integration, ~dt^2")
-    row("linear, no noise, default leak 0.01 1/s", nominal, clean)
+    row(f"linear, no noise, default leak {DEFAULT_LEAK:g} 1/s", nominal, clean)
+    row("linear, no noise, leak 0.01 1/s", TyreForceRecovery.from_car(CAR, 0.01), clean)
     for noise in (0.02, 0.05, 0.1):
         row(f"linear, noise {noise:g} m/s^2", nominal, drives(1, n, duration, "C", 20.0, noise))
     row("linear, ms/kt 10 % high", TyreForceRecovery((1.1 * nominal.a, nominal.b)), clean,

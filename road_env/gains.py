@@ -31,8 +31,9 @@ DEFAULT_G_RANGE = (0.05, 20.0)
 DEFAULT_H_RANGE = (0.01, 1000.0)
 #: Tyre-force ratios ``ms/kt`` and ``mu/kt`` searched from nominal / span to nominal * span.
 DEFAULT_RATIO_SPAN = 2.0
-#: Leak rate of the tyre-force double integration, 1/s: a 1000 s to a 1 s time constant.
-DEFAULT_LEAK_RANGE = (0.001, 1.0)
+#: Leak rate of the tyre-force double integration, 1/s: a 3333 s to a 33 s time constant,
+#: centred (on the log scale) on :data:`road_env.tyre_force.DEFAULT_LEAK`, 0.003 1/s.
+DEFAULT_LEAK_RANGE = (0.0003, 0.03)
 
 
 def _check_range(owner: str, name: str, value: tuple[float, float]) -> tuple[float, float]:
@@ -156,8 +157,8 @@ class TyreForceBounds(_LogBox):
     --------
     >>> from road_env import THESIS_CAR
     >>> bounds = TyreForceBounds.around(THESIS_CAR)
-    >>> bounds.to_physical([0.0, 0.0, 0.0])  # the nominal ratios, a 31.6 s leak
-    array([0.00333333, 0.00033333, 0.03162278])
+    >>> bounds.to_physical([0.0, 0.0, 0.0])  # the nominal ratios and the default leak
+    array([0.00333333, 0.00033333, 0.003     ])
     """
 
     a_range: tuple[float, float]

@@ -36,10 +36,13 @@ from road_env.vehicle import QuarterCar
 
 __all__ = ["DEFAULT_LEAK", "TyreForceRecovery", "leaky_integrator_matrices"]
 
-#: Default leak rate of the double integration, 1/s: a 100 s time constant. The leaky
-#: integral differs from the exact one by about ``2 leak / (2 pi f)``: 0.3 % at 1 Hz
-#: (:meth:`TyreForceRecovery.integrator_response`).
-DEFAULT_LEAK = 0.01
+#: Default leak rate of the double integration, 1/s: a 333 s time constant. The leaky
+#: integral differs from the exact one by about ``2 leak / (2 pi f)``: 0.1 % at 1 Hz
+#: (:meth:`TyreForceRecovery.integrator_response`); measured on noise-free drives it adds
+#: 0.04 points to the 0.11 % floor, where 0.01 1/s adds 0.27 (and under 0.02 m/s^2 of
+#: noise neither matters). The stream stays bounded: a bias ``c`` holds the integrated
+#: wheel travel at ``c / leak^2``, which the high-pass removes.
+DEFAULT_LEAK = 0.003
 
 
 def leaky_integrator_matrices(leak: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -78,7 +81,7 @@ class TyreForceRecovery:
     >>> from road_env import THESIS_CAR
     >>> recovery = TyreForceRecovery.from_car(THESIS_CAR)
     >>> recovery.a, recovery.b, recovery.leak
-    (0.0033333333333333335, 0.0003333333333333333, 0.01)
+    (0.0033333333333333335, 0.0003333333333333333, 0.003)
     """
 
     sensors = "both"

@@ -17,11 +17,11 @@ def test_gain_selection_action_is_the_log_scaled_parameters():
                    duration=6.0).unwrapped
     assert env.action_space.shape == (3,)
     centre = env.action_to_gains(np.zeros(3))
-    np.testing.assert_allclose(centre[:2], NOMINAL, rtol=1e-12)
+    np.testing.assert_allclose(centre, [*NOMINAL, 0.003], rtol=1e-12)
     np.testing.assert_allclose(env.action_to_gains(np.ones(3)),
-                               [2 * NOMINAL[0], 2 * NOMINAL[1], 1.0], rtol=1e-12)
+                               [2 * NOMINAL[0], 2 * NOMINAL[1], 0.03], rtol=1e-12)
     np.testing.assert_allclose(env.action_to_gains(-np.ones(3)),
-                               [NOMINAL[0] / 2, NOMINAL[1] / 2, 0.001], rtol=1e-12)
+                               [NOMINAL[0] / 2, NOMINAL[1] / 2, 0.0003], rtol=1e-12)
 
 
 def test_gain_selection_reward_is_the_tyre_force_penalty():
@@ -93,3 +93,13 @@ def test_adaptive_gain_switch_of_ratios_keeps_the_integrator_state():
     expected = scipy.signal.sosfilt(env.highpass.sos(env.fs), road)
     np.testing.assert_allclose(env.recovered_highpassed, expected, rtol=0,
                                atol=1e-8 * np.max(np.abs(expected)))
+
+
+@pytest.mark.parametrize("name", ["road_env/GainSelection-v0", "road_env/AdaptiveGain-v0"])
+def test_render_names_the_tyre_force_parameters(name):
+    env = gym.make(name, method="tyre-force", duration=4.0, render_mode="rgb_array")
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(3, dtype=np.float32))
+    assert info["leak"] == pytest.approx(0.003) and "G" not in info
+    image = env.render()
+    assert image.ndim == 3 and image.shape[2] == 3 and image.std() > 0

@@ -29,7 +29,7 @@ def test_from_car_takes_the_force_balance_ratios():
     recovery = TyreForceRecovery.from_car(THESIS_CAR)
     assert recovery.ratios == (500.0 / 150000.0, 50.0 / 150000.0)
     assert recovery.leak == DEFAULT_LEAK
-    np.testing.assert_array_equal(recovery.parameters, [500 / 150000, 50 / 150000, 0.01])
+    np.testing.assert_array_equal(recovery.parameters, [500 / 150000, 50 / 150000, 0.003])
     again = TyreForceRecovery.from_parameters(recovery.parameters)
     assert again.ratios == recovery.ratios and again.leak == recovery.leak
 

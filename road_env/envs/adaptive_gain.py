@@ -112,7 +112,7 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
     With ``method="tyre-force"`` (sensors ``"both"``): ``Box(-1, 1, (3,), float32)``, the
     tyre-force parameters ``[a, b, leak]`` on the log scale of
     :class:`road_env.TyreForceBounds` (``a = ms/kt`` and ``b = mu/kt`` from nominal / 2 to
-    nominal * 2, ``leak`` 0.001 - 1 1/s, as in ``GainSelection-v0``). A change of
+    nominal * 2, ``leak`` 0.0003 - 0.03 1/s, as in ``GainSelection-v0``). A change of
     parameters carries the integrator's physical state (wheel travel and its rate).
 
     ## Observation Space

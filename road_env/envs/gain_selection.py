@@ -206,7 +206,7 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
     |-----|--------|--------------------------|
     | 0   | ``a = ms / kt``, s^2 | nominal / 2 - nominal * 2 (thesis car: 1/300 s^2) |
     | 1   | ``b = mu / kt``, s^2 | nominal / 2 - nominal * 2 (thesis car: 1/3000 s^2) |
-    | 2   | ``leak`` of the double integration | 0.001 - 1 1/s |
+    | 2   | ``leak`` of the double integration | 0.0003 - 0.03 1/s (centre 0.003) |
 
     Out-of-range actions are clipped to ``[-1, 1]`` (``info["action_clipped"]`` says so);
     NaN, infinite or wrong-shape actions raise ``ValueError``. ``action_to_gains`` and
@@ -264,7 +264,7 @@ class GainSelectionEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``highpass_cutoff_hz`` (0.5), ``highpass_order`` (4): the Butterworth high-pass.
     - ``method``: the recovery structure, ``"observer"`` (default) or ``"tyre-force"``.
     - ``g_range`` (``(0.05, 20)``), ``h_range`` (``(0.01, 1000)``): the gain bounds (observer).
-    - ``ratio_span`` (2), ``leak_range`` (``(0.001, 1)`` 1/s): the tyre-force bounds, ratios
+    - ``ratio_span`` (2), ``leak_range`` (``(0.0003, 0.03)`` 1/s): the tyre-force bounds, ratios
       from nominal / span to nominal * span.
     - ``feature_spec``: a :class:`road_env.features.FeatureSpec` or its fields.
     - ``plant``: what makes the measurements: ``"linear"`` (default), ``"nonlinear"``
