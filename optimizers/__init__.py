@@ -8,6 +8,11 @@
 * :mod:`optimizers.compare` -- ``python -m optimizers.compare``: runs it, and the command.
 """
 
+from optimizers import _startup
+
+if _startup.running_command("optimizers", "optimizers.compare"):  # before the numerical imports
+    _startup.start("compare")
+
 from optimizers.base import BudgetExhausted, Optimizer, Problem, Result
 from optimizers.registry import Registry, registry
 

@@ -294,6 +294,14 @@ class Optimizer(abc.ABC):
 
     def __init__(self, **options: Any) -> None:
         self.options = options
+        #: ``training_progress(steps_done, steps_total)``, called now and then by plug-ins
+        #: whose work is not only penalty evaluations (``rl``: its training timesteps), so
+        #: progress can show it; ``None``: not called.
+        self.training_progress: Callable[[int, int], None] | None = None
+
+    def training_steps(self) -> int:
+        """Steps of work besides penalty evaluations in one run (``rl``: timesteps); 0."""
+        return 0
 
     @abc.abstractmethod
     def search(self, problem: Problem, seed: int) -> Any:

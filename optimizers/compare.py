@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import ast
 import contextlib
+import math
 import multiprocessing
 import sys
 import time
@@ -23,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 from threadpoolctl import threadpool_limits
-from tqdm import tqdm
 
+from optimizers import _startup
 from optimizers.adaptive import (
     DEFAULT_TEST_DRIVES,
     DEFAULT_TEST_DURATION_S,
@@ -33,6 +34,7 @@ from optimizers.adaptive import (
 )
 from optimizers.base import Result
 from optimizers.comparison import REFERENCE_NAME, Comparison, Run
+from optimizers.costs import REPORT_STAGES, comparison_stages, measure_unit_costs, run_kind
 from optimizers.export import HeldOut, export_policy_winner, export_static
 from optimizers.problem import ProblemSettings, TestScore, TestScorer, build_problem, warm_up
 from optimizers.reference import kalman_reference
@@ -42,9 +44,11 @@ from optimizers.reporting import (
     caption,
     format_adaptive_table,
     format_table,
+    wrapped,
     write_report,
 )
 from road_env.envs.plant import PLANTS
+from road_env.progress import Plan
 from road_env.statespace import SENSOR_SETS
 
 __all__ = [
@@ -115,63 +119,107 @@ def open_executor(workers: int, scheduler: str | None,
         yield None
 
 
+def plan_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
+                    seeds: Sequence[int], options: dict[str, dict] | None = None,
+                    adaptive_test: tuple[int, float] = (DEFAULT_TEST_DRIVES,
+                                                        DEFAULT_TEST_DURATION_S),
+                    reference: bool = True, report: bool = True, **progress: object) -> Plan:
+    """The progress of a comparison (and of writing its report), its stages' costs measured.
+
+    ``progress`` goes to :class:`road_env.progress.Progress` (``quiet=True``, ``stream``).
+    Starts at once with a line saying so; measuring takes a second or so.
+    """
+    plan = Plan(label="compare", **progress)
+    _startup.stop()  # the plan's progress from here
+    with plan.stage("setup", f"measured the cost of each stage ({len(names)} optimisers x "
+                             f"{len(seeds)} seeds, budget {budget})"):
+        plan.progress.status("measuring the cost of each stage")
+        if any(registry.get(name).trains_policy for name in names):
+            # Imported now, not inside the first training, so its time is not a training's.
+            import stable_baselines3  # noqa: F401
+        costs = measure_unit_costs(settings, build_problem(settings), TestScorer(settings))
+    plan.add(comparison_stages(costs, settings, names, budget, seeds, options or {},
+                               adaptive_test, reference)
+             + (list(REPORT_STAGES) if report else []))
+    return plan
+
+
 def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
                    seeds: Sequence[int], executor: Executor | None = None,
-                   show_progress: bool = False,
+                   plan: Plan | None = None,
                    options: dict[str, dict] | None = None,
                    adaptive_test: tuple[int, float] = (DEFAULT_TEST_DRIVES,
                                                        DEFAULT_TEST_DURATION_S),
                    reference: bool = True) -> Comparison:
     """Run every optimiser with every seed on the training problem and score it on the test.
 
+    ``plan`` shows the progress (:func:`plan_comparison`; none by default);
     ``options`` maps an optimiser's name to keyword options of its class;
     ``adaptive_test`` is ``(drives, seconds each)`` of the held-out changing drives on
     which static gains (held constant) and policies (adapting) are scored as well;
     ``reference`` adds the Kalman smoother's row, scored on the same test drives.
     """
     options = options or {}
+    plan = plan or Plan([], quiet=True)
     problem = build_problem(settings)
     scorer = TestScorer(settings)
     started = time.perf_counter()
     runs: dict[str, list[Run]] = {name: [] for name in names}
-    total = len(names) * len(seeds) * budget
-    with tqdm(total=total, unit="eval", disable=not show_progress, dynamic_ncols=True,
-              file=sys.stderr) as bar:
-        for name in names:
-            for seed in seeds:
-                done = 0
+    best = math.inf
+    for name in names:
+        for seed in seeds:
+            optimizer = registry.create(name, **options.get(name, {}))
+            with plan.stage(run_kind(name), f"{name} seed {seed}") as stage:
+                def evaluated(evaluations: int, penalty: float, stage=stage) -> None:
+                    stage.advance_to(evaluations / budget)
 
-                def progress(evaluations: int, best: float, name=name, seed=seed) -> None:
-                    nonlocal done
-                    bar.update(evaluations - done)
-                    done = evaluations
-                    bar.set_postfix_str(f"{name} seed {seed} best {best:.5g}", refresh=False)
+                def trained(steps: int, total: int, stage=stage, label=f"{name} seed {seed}"):
+                    stage.advance_to(0.95 * steps / total)  # the typical gains after
+                    stage.status(f"{label}: training, {steps}/{total} steps")
 
-                result = registry.create(name, **options.get(name, {})).optimize(
-                    problem, budget, seed,
-                                                        executor=executor, progress=progress)
-                bar.update(budget - done)  # an optimiser that stops early
+                optimizer.training_progress = trained
+                result = optimizer.optimize(problem, budget, seed, executor=executor,
+                                            progress=None if result_is_policy(optimizer)
+                                            else evaluated)
                 runs[name].append(Run(result, score_result(scorer, result)))
+                best = min(best, result.penalty)
+                stage.done(f"{name} seed {seed}: training penalty {result.penalty:.6g}, "
+                           f"test {runs[name][-1].test.penalty:.6g} (best so far "
+                           f"{best:.6g})")
     adaptive = AdaptiveTest(settings, *adaptive_test)
     constant: dict[tuple[float, ...], AdaptiveScore] = {}  # equal gains drive alike
 
-    def held_constant(gains: np.ndarray) -> AdaptiveScore:
+    def held_constant(gains: np.ndarray, label: str) -> AdaptiveScore:
         key = tuple(np.asarray(gains, dtype=float).tolist())
-        if key not in constant:
-            constant[key] = adaptive.score_constant(gains)
+        if key in constant:
+            plan.drop("adaptive constant")
+        else:
+            with plan.stage("adaptive constant", f"changing drives: {label}, gains held"):
+                constant[key] = adaptive.score_constant(gains)
         return constant[key]
 
-    for name_runs in runs.values():
+    for name, name_runs in runs.items():
         for i, run in enumerate(name_runs):
+            label = f"{name} seed {run.result.seed}"
             if run.result.is_policy:
-                name_runs[i] = Run(run.result, run.test,
-                                   adaptive.score_policy(run.result.policy),
-                                   held_constant(run.result.gains))
+                with plan.stage("adaptive policy", f"changing drives: {label}, adapting"):
+                    policy_score = adaptive.score_policy(run.result.policy)
+                name_runs[i] = Run(run.result, run.test, policy_score,
+                                   held_constant(run.result.gains, label))
             else:
-                name_runs[i] = Run(run.result, run.test, held_constant(run.result.gains))
-    kalman = kalman_reference(scorer) if reference else None
+                name_runs[i] = Run(run.result, run.test,
+                                   held_constant(run.result.gains, label))
+    kalman = None
+    if reference:
+        with plan.stage("kalman reference", "kalman smoother on the test drives"):
+            kalman = kalman_reference(scorer)
     return Comparison(settings, budget, tuple(seeds), runs, time.perf_counter() - started,
                       (adaptive.n_drives, adaptive.duration), kalman)
+
+
+def result_is_policy(optimizer: object) -> bool:
+    """Whether ``optimizer`` trains a policy (its progress is its training, not evaluations)."""
+    return bool(getattr(optimizer, "trains_policy", False))
 
 
 def score_result(scorer: TestScorer, result: Result) -> TestScore:
@@ -340,26 +388,27 @@ def main(argv: Sequence[str] | None = None) -> int:
                    for name in {*QUICK_OPTIONS, *options}}
     adaptive_test = QUICK_ADAPTIVE_TEST if args.quick else (DEFAULT_TEST_DRIVES,
                                                             DEFAULT_TEST_DURATION_S)
-    show_progress = not args.quiet and sys.stderr.isatty()
-
     # One BLAS thread: the penalty's small matrix products only lose from more (see
     # optimizers.problem.single_threaded_blas); parallelism is --workers' job.
-    with threadpool_limits(limits=1), \
-            open_executor(args.workers, args.scheduler, settings) as executor:
-        comparison = run_comparison(settings, names, budget, seeds, executor, show_progress,
-                                    options, adaptive_test)
-
-    written = write_report(comparison, args.out)
+    with threadpool_limits(limits=1):
+        plan = plan_comparison(settings, names, budget, seeds, options, adaptive_test,
+                               quiet=args.quiet)
+        with plan, open_executor(args.workers, args.scheduler, settings) as executor:
+            comparison = run_comparison(settings, names, budget, seeds, executor, plan,
+                                        options, adaptive_test)
+            written = write_report(comparison, args.out, plan)
     if not args.quiet:
         print(format_table(comparison))
         print()
-        print(caption(comparison))
+        print(wrapped(caption(comparison)))
         print()
         print(format_adaptive_table(comparison))
         print()
-        print(adaptive_caption(comparison))
-        print(f"\n{len(names)} optimisers x {len(seeds)} seeds in "
-              f"{comparison.wall_time:.1f} s; wrote {', '.join(str(p) for p in written)}")
+        print(wrapped(adaptive_caption(comparison)))
+        print()
+        print(wrapped(f"{len(names)} optimisers x {len(seeds)} seeds in "
+                      f"{comparison.wall_time:.1f} s; wrote to {args.out}: "
+                      f"{', '.join(p.name for p in written)}"))
     if args.export is not None:
         paths = export_comparison(comparison, args.export)
         if not args.quiet:

@@ -225,12 +225,32 @@ class PPOAdaptiveGain(Optimizer):
             # A logger that writes nothing: SB3's default makes an empty
             # $TMPDIR/SB3-<time> folder for every training run.
             model.set_logger(Logger(folder=None, output_formats=[]))
-            model.learn(total_timesteps=o["timesteps"])
+            model.learn(total_timesteps=o["timesteps"], callback=self._progress_callback())
         self.model = model
         self.vec_normalize = venv if o["normalize"] else None
         if self.vec_normalize is not None:
             self.vec_normalize.training = False
         return export_policy(model, self.vec_normalize, env)
+
+    def training_steps(self) -> int:
+        return int(self.options["timesteps"])
+
+    def _progress_callback(self) -> Any:
+        """An SB3 callback that reports the timesteps done to :attr:`training_progress`."""
+        report = self.training_progress
+        if report is None:
+            return None
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        total = int(self.options["timesteps"])
+
+        class Report(BaseCallback):
+            def _on_step(self) -> bool:
+                if self.num_timesteps % 64 == 0 or self.num_timesteps >= total:
+                    report(min(self.num_timesteps, total), total)
+                return True
+
+        return Report()
 
     def typical_gains(self, policy: MLPPolicy, settings: Any, seed: int) -> np.ndarray:
         """Candidate static gains in the unit box: the policy's median per drive, and overall.

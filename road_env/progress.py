@@ -35,11 +35,11 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import TextIO
 
-__all__ = ["Progress", "Stage"]
+__all__ = ["Plan", "PlannedStage", "Progress", "Stage"]
 
 
 def _seconds(value: float) -> str:
@@ -194,6 +194,17 @@ class Progress:
         """What the job is doing now (the bar's text, the next heartbeat line)."""
         self._set_status(message)
 
+    def estimate(self, done: float, total: float) -> None:
+        """Replace the cost done and the total with new estimates (e.g. the seconds the
+        finished work took, and those plus the seconds estimated for the rest)."""
+        with self._lock:
+            self.total = max(float(total), float(done), 1e-12)
+            self.done_cost = min(max(float(done), 0.0), self.total)
+            if self._bar is not None:
+                self._bar.total = self.total
+                self._bar.n = self.done_cost
+                self._bar.refresh()
+
     def line(self, message: str) -> None:
         """A line now, in line mode (on a terminal the bar's text shows it instead)."""
         if self.quiet:
@@ -258,3 +269,133 @@ class Progress:
                     self._bar.refresh()
                 elif time.perf_counter() - self._last_line >= self.heartbeat_s:
                     self._write(f"... {self._status or 'working'}")
+
+
+class PlannedStage:
+    """A running stage of a :class:`Plan` (made by :meth:`Plan.stage`)."""
+
+    def __init__(self, plan: Plan, kind: str, estimate: float) -> None:
+        self._plan = plan
+        self.kind = kind
+        self.estimate = estimate
+        self.started = time.perf_counter()
+        self.fraction = 0.0
+        self.result_message: str | None = None
+
+    def advance_to(self, fraction: float) -> None:
+        """The stage is ``fraction`` (0-1) done: the bar moves, and past 10 % the time so
+        far corrects the estimate of this stage and of the stages of its kind still to run."""
+        self.fraction = min(max(float(fraction), self.fraction), 1.0)
+        self._plan._update(self)
+
+    def status(self, message: str) -> None:
+        """What the stage is doing now (the bar's text, the next heartbeat line)."""
+        self._plan.progress.status(message)
+
+    def done(self, message: str) -> None:
+        """The line to print when the stage ends (its result, e.g. the best penalty)."""
+        self.result_message = message
+
+
+class Plan:
+    """Stages of known kinds with estimated seconds, on a :class:`Progress` whose total is
+    re-estimated from the time the finished stages took.
+
+    Stages of one kind (``"optimiser run"``, ``"training step"``) share a correction: when a
+    stage of a kind ends, the remaining stages of that kind are re-estimated by the ratio of
+    the measured to the estimated seconds of its finished ones, so a cost model that was
+    off by a factor is right after the first stage of each kind, and the ETA holds.
+
+    Parameters
+    ----------
+    stages : sequence of (str, float)
+        ``(kind, estimated seconds)`` of every stage of the job, in any order; a stage of a
+        kind that is run takes the first planned estimate of that kind still unused.
+    **progress
+        Keyword arguments of :class:`Progress` (``label``, ``quiet``, ``stream``, ...).
+
+    Examples
+    --------
+    >>> import io
+    >>> log = io.StringIO()
+    >>> with Plan([("eval", 0.01), ("eval", 0.01)], stream=log, terminal=False) as plan:
+    ...     for seed in range(2):
+    ...         with plan.stage("eval", f"seed {seed}") as stage:
+    ...             stage.done(f"seed {seed}: best 0.{seed}")
+    >>> log.getvalue().splitlines()[1].endswith("seed 1: best 0.1")
+    True
+    """
+
+    def __init__(self, stages: Sequence[tuple[str, float]] = (), **progress: object) -> None:
+        self._planned: dict[str, list[float]] = {}
+        #: Measured and estimated seconds of the finished stages, by kind.
+        self._measured: dict[str, float] = {}
+        self._estimated: dict[str, float] = {}
+        self._finished = 0.0  # measured seconds of all finished stages
+        self.progress = Progress(1.0, **progress)  # type: ignore[arg-type]
+        self.add(stages)
+
+    def add(self, stages: Sequence[tuple[str, float]]) -> None:
+        """Plan more ``(kind, estimated seconds)`` stages (e.g. once their costs are known)."""
+        for kind, seconds in stages:
+            self._planned.setdefault(kind, []).append(max(float(seconds), 0.0))
+        self.progress.estimate(self._finished, self._finished + self._remaining())
+
+    def _factor(self, kind: str, running: tuple[float, float] = (0.0, 0.0)) -> float:
+        """Measured over estimated seconds of ``kind`` so far (with ``running``, the
+        (expected, estimated) seconds of its running stage); 1 before any."""
+        estimated = self._estimated.get(kind, 0.0) + running[1]
+        measured = self._measured.get(kind, 0.0) + running[0]
+        return measured / estimated if estimated > 0 and measured > 0 else 1.0
+
+    def _remaining(self, stage: PlannedStage | None = None,
+                   running: tuple[float, float] = (0.0, 0.0)) -> float:
+        return sum(self._factor(kind, running if stage and kind == stage.kind else (0, 0))
+                   * sum(left) for kind, left in self._planned.items())
+
+    def _update(self, stage: PlannedStage) -> None:
+        spent = time.perf_counter() - stage.started
+        expected = stage.estimate * self._factor(stage.kind)
+        running = (0.0, 0.0)
+        if stage.fraction >= 0.1:  # enough of the stage to trust its own rate
+            expected = spent / stage.fraction
+            running = (expected, stage.estimate)
+        done = self._finished + stage.fraction * expected
+        left = (1.0 - stage.fraction) * expected
+        self.progress.estimate(done, done + left + self._remaining(stage, running))
+
+    @contextmanager
+    def stage(self, kind: str, message: str) -> Iterator[PlannedStage]:
+        """Run the next planned stage of ``kind``; ``message`` is its status while it runs
+        and its line when it ends (unless :meth:`PlannedStage.done` sets another)."""
+        left = self._planned.get(kind, [])
+        estimate = left.pop(0) if left else 0.0
+        stage = PlannedStage(self, kind, estimate)
+        self.progress.status(message)
+        try:
+            yield stage
+        finally:
+            spent = time.perf_counter() - stage.started
+            self._measured[kind] = self._measured.get(kind, 0.0) + spent
+            self._estimated[kind] = self._estimated.get(kind, 0.0) + estimate
+            self._finished += spent
+            self.progress.estimate(self._finished, self._finished + self._remaining())
+            self.progress.line(stage.result_message or message)
+
+    def drop(self, kind: str) -> None:
+        """Drop the next planned stage of ``kind`` (it will not run, e.g. its result was
+        known already)."""
+        left = self._planned.get(kind, [])
+        if left:
+            left.pop(0)
+            self.progress.estimate(self._finished, self._finished + self._remaining())
+
+    def close(self) -> None:
+        """Close the progress (see :meth:`Progress.close`)."""
+        self.progress.close()
+
+    def __enter__(self) -> Plan:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

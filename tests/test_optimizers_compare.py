@@ -99,7 +99,8 @@ def test_quick_test_scores_are_the_scores_of_the_reported_gains(quick_run):
         assert float(run["test_penalty"]) != pytest.approx(float(run["train_penalty"]))
 
 
-@pytest.mark.parametrize("name", ["convergence.png", "recovery.png", "frequency_response.png"])
+@pytest.mark.parametrize("name", ["convergence.png", "recovery.png", "frequency_response.png",
+                                  "adaptive.png"])
 def test_quick_writes_the_figures(quick_run, name):
     data = (quick_run / name).read_bytes()
     assert data.startswith(PNG) and len(data) > 10_000
@@ -264,3 +265,49 @@ def test_plant_setting_changes_the_data_not_the_drives():
     with pytest.raises(ValueError, match="unknown plant 'rigid'"):
         linear.with_(plant="rigid")
     assert build_parser().parse_args(["--plant", "half-car"]).plant == "half-car"
+
+
+def test_report_page_names_every_figure_and_table_it_wrote(quick_run):
+    page = (quick_run / "report.html").read_text()
+    pngs = sorted(p.name for p in quick_run.glob("*.png"))
+    assert len(pngs) == 4
+    for name in [*pngs, "comparison.csv", "adaptive.csv", "runs.csv", "comparison.md"]:
+        assert f"'{name}'" in page  # linked by relative path
+    assert "file://" not in page and "http" not in page  # nothing fetched from elsewhere
+    assert page.count("<tr>") == 2 + len(registry.names()) + 1 + len(registry.names()) + 1
+
+
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                  "--no-first-run", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync")
+
+
+def render(page, tmp_path):
+    """The DOM of ``page`` after headless Chromium loaded it (Debian's ``chromium``)."""
+    import shutil
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("headless Chromium not installed (Debian: apt-get install chromium; "
+                    ".ci/run installs it)")
+    profile = tmp_path / f"profile-{page.parent.name}"
+    run = subprocess.run([browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
+                          "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    return run.stdout
+
+
+def test_report_page_renders_in_chromium_with_every_figure_loaded(quick_run, tmp_path):
+    import re
+    import shutil
+
+    dom = render(quick_run / "report.html", tmp_path)
+    images = re.findall(r"<img [^>]*>", dom)
+    assert len(images) == 4 and all('data-loaded="yes"' in img for img in images), images
+    assert 'data-figures-loaded="4/4"' in dom
+    # The check can fail: a copy of the report with one figure missing loads 3 of 4.
+    copy = tmp_path / "moved"
+    shutil.copytree(quick_run, copy)
+    (copy / "recovery.png").unlink()
+    assert 'data-figures-loaded="3/4"' in render(copy / "report.html", tmp_path)

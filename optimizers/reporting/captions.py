@@ -7,6 +7,7 @@ or the report page can wrap them to any width.
 
 from __future__ import annotations
 
+import textwrap
 from typing import TYPE_CHECKING
 
 from optimizers.comparison import NEAR_BEST, REFERENCE_NAME, VERY_NEAR_BEST
@@ -14,7 +15,7 @@ from optimizers.comparison import NEAR_BEST, REFERENCE_NAME, VERY_NEAR_BEST
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
 
-__all__ = ["adaptive_caption", "adaptive_verdict", "caption"]
+__all__ = ["adaptive_caption", "adaptive_verdict", "caption", "wrapped"]
 
 
 def adaptive_verdict(comparison: Comparison) -> str:
@@ -77,3 +78,8 @@ def caption(comparison: Comparison) -> str:
                f"training is counted in windows); the adaptive policy is scored in the second "
                f"table." if comparison.policy_names else ""))
 
+
+
+def wrapped(text: str, width: int = 100) -> str:
+    """``text`` wrapped to ``width`` columns, for the terminal."""
+    return textwrap.fill(text, width, break_long_words=False, break_on_hyphens=False)

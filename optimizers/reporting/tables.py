@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import math
+import textwrap
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,11 +59,18 @@ class Column:
         ``cell(row) -> str``, the formatted cell of a row dict.
     left : bool
         Left-aligned (names) rather than right-aligned (numbers).
+    priority : int
+        0: always on the terminal; a higher number is dropped from the terminal table
+        earlier when it would be wider than its width (Markdown and CSV keep every column).
+    wrap : int or None
+        Cells wider than this wrap onto more lines in the terminal table (long names).
     """
 
     header: str
     cell: Callable[[dict], str]
     left: bool = False
+    priority: int = 0
+    wrap: int | None = None
 
 
 def number(key: str, spec: str) -> Callable[[dict], str]:
@@ -104,62 +112,141 @@ def reached(label: str) -> Callable[[dict], str]:
     return cell
 
 
+def gain(key: str, spec: str = ".4g") -> Callable[[dict], str]:
+    """Cells of a gain, marked "(lo)" or "(hi)" when it sits on that bound (from the row's
+    ``at_bounds``, e.g. ``"G high"``): then the bound, not the penalty, chose it."""
+    plain = number(key, spec)
+
+    def cell(row: dict) -> str:
+        marks = str(row.get("at_bounds") or "")
+        for side, mark in (("low", "lo"), ("high", "hi")):
+            if f"{key} {side}" in marks:
+                return f"{plain(row)} ({mark})"
+        return plain(row)
+    return cell
+
+
+#: Units of the gains, for the headers.
+GAIN_UNITS = {"G": "1/s"}
+#: Unit of every H (road metres per m/s^2 of error, per second).
+H_UNIT = "s"
+
+
 def comparison_columns(gain_names: Sequence[str]) -> list[Column]:
     """Columns of the first table (static gains on the held-out test drives)."""
     return [
-        Column("optimizer", text("optimizer"), left=True),
+        Column("optimizer", text("optimizer"), left=True, wrap=20),
         # Seven digits: on this problem good gains differ in the fifth.
         Column("test penalty (mean ± sd)", mean_sd("test_penalty_mean", "test_penalty_std",
                                                    ".7g")),
-        Column("rel. RMS %", number("relative_rms_pct", ".3f")),
-        Column("IRI err %", number("iri_error_pct", ".2f")),
-        Column("freq. penalty", number("frequency_penalty", ".3g")),
-        Column("train penalty", number("train_penalty_mean", ".7g")),
-        Column("evals", number("evaluations", "d")),
-        Column(f"evals to {NEAR_BEST:.0%}", reached("1pct")),
-        Column(f"evals to {VERY_NEAR_BEST:.1%}", reached("0.1pct")),
-        Column("wall s", number("wall_time_s", ".2f")),
-        *(Column(name, number(name, ".4g")) for name in gain_names),
-        Column("at bounds", text("at_bounds")),
+        Column("rel. RMS err %", number("relative_rms_pct", ".2f")),
+        Column("IRI err %", number("iri_error_pct", ".1f"), priority=1),
+        Column(f"evals to {NEAR_BEST:.0%}", reached("1pct"), priority=2),
+        Column("wall s", number("wall_time_s", ".2f"), priority=3),
+        *(Column(f"{name} {GAIN_UNITS.get(name, H_UNIT)}", gain(name)) for name in gain_names),
+        Column("train penalty", number("train_penalty_mean", ".7g"), priority=4),
+        Column("freq. penalty", number("frequency_penalty", ".3g"), priority=5),
+        Column("evals", number("evaluations", "d"), priority=5),
+        Column(f"evals to {VERY_NEAR_BEST:.1%}", reached("0.1pct"), priority=5),
     ]
 
 
 #: Columns of the second table (every method on the held-out changing drives).
 ADAPTIVE_COLUMNS: list[Column] = [
-    Column("optimizer", text("optimizer"), left=True),
-    Column("mode", text("mode"), left=True),
+    Column("optimizer", text("optimizer"), left=True, wrap=20),
+    Column("mode", text("mode"), left=True, wrap=24),
     Column("window penalty (mean ± sd)", mean_sd("window_penalty_mean", "window_penalty_std",
                                                  ".5g")),
-    Column("rel. RMS %", number("relative_rms_pct", ".2f")),
+    Column("rel. RMS err %", number("relative_rms_pct", ".2f")),
     Column("unstable drives", number("unstable_drives", "d")),
 ]
 
 
-def format_rows(rows: Sequence[dict], columns: Sequence[Column],
-                markdown: bool = False) -> str:
-    """``rows`` as aligned text columns (names left, numbers right) or a Markdown table."""
-    header = [c.header for c in columns]
-    lines = [[c.cell(row) for c in columns] for row in rows]
+def fit_columns(rows: Sequence[dict], columns: Sequence[Column],
+                width: int) -> list[Column]:
+    """``columns`` less the highest-priority ones, until the text table fits ``width``."""
+    kept = list(columns)
+    while len(kept) > 1 and _text_width(rows, kept) > width:
+        worst = max(c.priority for c in kept)
+        if worst == 0:
+            break
+        drop = max(i for i, c in enumerate(kept) if c.priority == worst)
+        del kept[drop]
+    return kept
+
+
+def _column_width(rows: Sequence[dict], column: Column) -> int:
+    cells = [column.cell(row) for row in rows]
+    widest = max((len(c) for c in cells), default=0)
+    if column.wrap is not None:
+        widest = min(widest, max(column.wrap, *(len(w) for c in cells for w in c.split())))
+    return max(widest, *(len(w) for w in column.header.split()))
+
+
+def _text_width(rows: Sequence[dict], columns: Sequence[Column]) -> int:
+    return sum(_column_width(rows, c) for c in columns) + 2 * (len(columns) - 1)
+
+
+def format_rows(rows: Sequence[dict], columns: Sequence[Column], markdown: bool = False,
+                width: int | None = None) -> str:
+    """``rows`` as aligned text columns (names left, numbers right) or a Markdown table.
+
+    Text: headers wrap onto lines at their words, long names wrap (:attr:`Column.wrap`),
+    and with ``width`` the columns of highest :attr:`Column.priority` are left out until
+    the table fits (see :func:`fit_columns`).
+    """
     if markdown:
+        header = [c.header for c in columns]
         out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        out += ["| " + " | ".join(cells) + " |" for cells in lines]
+        out += ["| " + " | ".join(c.cell(row) for c in columns) + " |" for row in rows]
         return "\n".join(out)
-    widths = [max(len(h), *(len(cells[i]) for cells in lines)) for i, h in enumerate(header)]
-    fmt = "  ".join(f"{{:<{w}}}" if c.left else f"{{:>{w}}}"
-                    for c, w in zip(columns, widths, strict=True))
-    return "\n".join([fmt.format(*header), fmt.format(*("-" * w for w in widths)),
-                      *(fmt.format(*cells) for cells in lines)])
+    if width is not None:
+        columns = fit_columns(rows, columns, width)
+    widths = [_column_width(rows, c) for c in columns]
+    headers = [textwrap.wrap(c.header, w, break_long_words=False) or [""]
+               for c, w in zip(columns, widths, strict=True)]
+    depth = max(len(h) for h in headers)
+    headers = [[""] * (depth - len(h)) + h for h in headers]  # bottom-aligned
+
+    def physical(cells: list[list[str]]) -> list[str]:
+        lines = []
+        for i in range(max(len(c) for c in cells)):
+            parts = [(c[i] if i < len(c) else "") for c in cells]
+            lines.append("  ".join(part.ljust(w) if col.left else part.rjust(w)
+                                   for part, w, col in zip(parts, widths, columns,
+                                                           strict=True)).rstrip())
+        return lines
+
+    out = physical(headers)
+    out.append("  ".join("-" * w for w in widths))
+    for row in rows:
+        cells = []
+        for column, w in zip(columns, widths, strict=True):
+            cell = column.cell(row)
+            if column.wrap is not None and len(cell) > w:
+                cells.append(textwrap.wrap(cell, w, break_long_words=False))
+            else:
+                cells.append([cell])
+        out += physical(cells)
+    return "\n".join(out)
 
 
-def format_table(comparison: Comparison, markdown: bool = False) -> str:
-    """The first table as aligned text, or as a Markdown table."""
+#: Terminal tables fit this many columns.
+TERMINAL_WIDTH = 100
+
+
+def format_table(comparison: Comparison, markdown: bool = False,
+                 width: int | None = TERMINAL_WIDTH) -> str:
+    """The first table as aligned text within ``width`` columns, or as Markdown (every
+    column)."""
     return format_rows(comparison.rows(), comparison_columns(comparison.settings.bounds.names),
-                       markdown)
+                       markdown, width)
 
 
-def format_adaptive_table(comparison: Comparison, markdown: bool = False) -> str:
+def format_adaptive_table(comparison: Comparison, markdown: bool = False,
+                          width: int | None = TERMINAL_WIDTH) -> str:
     """The second table (held-out changing drives) as aligned text or Markdown."""
-    return format_rows(comparison.adaptive_rows(), ADAPTIVE_COLUMNS, markdown)
+    return format_rows(comparison.adaptive_rows(), ADAPTIVE_COLUMNS, markdown, width)
 
 
 def write_rows(path: Path, rows: Sequence[dict]) -> Path:
