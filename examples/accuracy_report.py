@@ -26,16 +26,22 @@ recovered road against the true road's.
 
 Writes ``accuracy.md`` (headline and full tables) and PNG plots to ``--out``.
 
-Run: ``PYTHONPATH=$PWD python examples/accuracy_report.py --out out/accuracy`` (about
-4 minutes on 2 cores) or ``--quick`` (seconds).
+Run: ``PYTHONPATH=$PWD python examples/accuracy_report.py --out out/accuracy`` (minutes:
+see the README for times measured) or ``--quick`` (under a minute); ``--quiet`` for no
+progress (a line per scenario and plant, and one at least every 5 s, when not a terminal).
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 import time
 from pathlib import Path
+
+if __name__ == "__main__" and not {"--quiet", "--help", "-h"} & set(sys.argv[1:]):
+    # At once: the imports below take seconds on a loaded machine.
+    print("accuracy: starting (loading numpy, scipy, gymnasium)", file=sys.stderr, flush=True)
 
 import numpy as np
 import scipy.optimize
@@ -44,6 +50,7 @@ import road_env
 from road_env.iri import iri
 from road_env.kalman import KalmanRoadEstimator, road_class_from_accelerations
 from road_env.plants import DEFAULT_HALF_CAR, LinearQuarterCar, NonlinearQuarterCar
+from road_env.progress import Plan
 
 CAR = road_env.THESIS_CAR
 HIGHPASS = road_env.HighPass(cutoff_hz=0.5, order=4)
@@ -181,46 +188,79 @@ def markdown(rows: list[dict], args: argparse.Namespace, seconds: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(rows: list[dict], sweeps: dict[str, list], out: Path) -> list[Path]:
+#: Axis labels of the swept factors, with units, and how their values read.
+FACTOR_LABELS = {"road_class": "ISO 8608 road class", "speed": "speed, m/s",
+                 "mismatch": "car parameter mismatch, %",
+                 "noise": "accelerometer noise, m/s² RMS"}
+FACTOR_TICKS = {"mismatch": lambda v: f"{100 * v:g}", "noise": lambda v: f"{v:g}",
+                "speed": lambda v: f"{v:g}", "road_class": str}
+SENSOR_LABELS = {"sprung": "sprung accelerometer", "both": "both accelerometers"}
+#: Metrics plotted, their labels, and the factor that turns them into the plotted unit.
+METRICS = (("rel_rms", "relative RMS error, %", 100.0), ("corr", "correlation", 1.0),
+           ("iri_err", "relative IRI error, %", 100.0))
+
+
+def plot(rows: list[dict], sweeps: dict[str, list], out: Path,
+         plan: Plan | None = None) -> list[Path]:
+    """One figure per metric: a row of panels per plant, a column per swept factor."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     written = []
+    plan = plan or Plan(quiet=True)
+    for metric, label, scale in METRICS:
+        with plan.stage("figure", f"figure: {metric}.png"):
+            written.append(_plot_metric(plt, rows, sweeps, out, metric, label, scale))
+    return written
+
+
+def _plot_metric(plt, rows: list[dict], sweeps: dict[str, list], out: Path, metric: str,
+                 label: str, scale: float) -> Path:
     plant_names = list(dict.fromkeys(r["plant"] for r in rows))
     colours = dict(zip(ESTIMATORS, ("tab:blue", "tab:orange", "tab:green"), strict=True))
     styles = {"sprung": "--", "both": "-"}
-    for metric, label in (("rel_rms", "relative RMS error"), ("corr", "correlation"),
-                          ("iri_err", "relative IRI error")):
-        fig, axes = plt.subplots(len(plant_names), len(sweeps), squeeze=False,
-                                 figsize=(3.2 * len(sweeps), 2.6 * len(plant_names)),
-                                 sharey="row")
-        for i, plant in enumerate(plant_names):
-            for j, (factor, values) in enumerate(sweeps.items()):
-                ax = axes[i, j]
-                for estimator, sensors in itertools.product(ESTIMATORS, SENSOR_SETS):
-                    ys = []
-                    for value in values:
-                        scenario = {**BASE, factor: value}
-                        match = [r[metric] for r in rows if r["plant"] == plant
-                                 and r["sensors"] == sensors and r["estimator"] == estimator
-                                 and all(r[k] == v for k, v in scenario.items())]
-                        ys.append(match[0] if match else np.nan)
-                    ax.plot(range(len(values)), ys, styles[sensors], marker="o",
-                            color=colours[estimator], label=f"{estimator}, {sensors}")
-                ax.set_xticks(range(len(values)), [str(v) for v in values])
-                ax.set_xlabel(factor)
-                if j == 0:
-                    ax.set_ylabel(f"{plant}\n{label}")
-                ax.grid(alpha=0.3)
-        axes[0, 0].legend(fontsize=6)
-        fig.tight_layout()
-        path = out / f"{metric}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
-    return written
+    fig, axes = plt.subplots(len(plant_names), len(sweeps), squeeze=False,
+                             figsize=(2.9 * len(sweeps) + 2.4, 2.5 * len(plant_names)
+                                      + 0.8),
+                             sharey="row", layout="constrained")
+    for i, plant in enumerate(plant_names):
+        for j, (factor, values) in enumerate(sweeps.items()):
+            ax = axes[i, j]
+            for estimator, sensors in itertools.product(ESTIMATORS, SENSOR_SETS):
+                ys = []
+                for value in values:
+                    scenario = {**BASE, factor: value}
+                    match = [r[metric] for r in rows if r["plant"] == plant
+                             and r["sensors"] == sensors and r["estimator"] == estimator
+                             and all(r[k] == v for k, v in scenario.items())]
+                    ys.append(scale * match[0] if match else np.nan)
+                ax.plot(range(len(values)), ys, styles[sensors], marker="o",
+                        color=colours[estimator],
+                        label=f"{estimator}, {SENSOR_LABELS[sensors]}")
+            ax.set_xticks(range(len(values)), [FACTOR_TICKS[factor](v) for v in values])
+            ax.set_xlim(-0.3, len(values) - 0.7)
+            if i == len(plant_names) - 1:
+                ax.set_xlabel(FACTOR_LABELS[factor])
+            if i == 0:
+                ax.set_title(f"varying {FACTOR_LABELS[factor].split(',')[0]}", fontsize=9)
+            if j == 0:
+                ax.set_ylabel(f"{plant} plant\n{label}")
+            ax.grid(alpha=0.3)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=8,
+               frameon=False)
+    base = (f"class {BASE['road_class']}, {BASE['speed']:g} m/s, mismatch "
+            f"{BASE['mismatch']:.0%}, noise {BASE['noise']:g} m/s²")
+    fig.suptitle(f"{label.split(',')[0][0].upper() + label.split(',')[0][1:]} of the "
+                 f"recovered road, one factor varied at a time\nabout the base scenario "
+                 f"({base}); line: both accelerometers, dashed: the sprung one alone",
+                 fontsize=10)
+    path = out / f"{metric}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def main() -> None:
@@ -229,6 +269,8 @@ def main() -> None:
                         help="output directory (default out/accuracy)")
     parser.add_argument("--quick", action="store_true", help="a small sweep, under a minute")
     parser.add_argument("--seed", type=int, default=1, help="test-drive seed (default 1)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress and no headline on the terminal")
     args = parser.parse_args()
     if args.quick:
         sweeps, args.fs, args.duration = QUICK_SWEEPS, 200.0, 8.0
@@ -237,20 +279,43 @@ def main() -> None:
         sweeps, args.fs, args.duration = FULL_SWEEPS, 250.0, 20.0
         args.test_roads, args.train_roads, args.maxfev, rtol = 8, 4, 120, 1e-6
     args.out.mkdir(parents=True, exist_ok=True)
+    cases = scenarios(sweeps)
+    the_plants = plants(rtol)
+    # Seconds per stage, measured with --quick on 2 cores under a load of 6 and scaled by
+    # the samples each one runs; the first stage of each kind corrects its kind.
+    tune_s = 1.2e-5 * args.train_roads * args.duration * args.fs * args.maxfev
+    test_samples = args.test_roads * args.duration * args.fs
+    evaluate_s = {"linear": 1.4e-3, "nonlinear": 2.2e-3 / (rtol / 1e-5) ** 0.2,
+                  "half car": 1.0e-3}
+    stages = [stage for _ in cases for stage in
+              [("tune", tune_s), *((f"evaluate {name}", test_samples * evaluate_s[name])
+                                   for name in the_plants)]]
+    stages += [("figure", 4.0)] * len(METRICS)
     start = time.perf_counter()
     rows: list[dict] = []
-    for scenario in scenarios(sweeps):
-        gains = {s: tune_gains(scenario, s, args) for s in SENSOR_SETS}
-        for name, plant in plants(rtol).items():
-            rows.extend(evaluate(scenario, name, plant, gains, args))
-        print(f"[{time.perf_counter() - start:6.1f} s] {scenario}", flush=True)
-    seconds = time.perf_counter() - start
-    report = markdown(rows, args, seconds)
-    (args.out / "accuracy.md").write_text(report)
-    written = plot(rows, sweeps, args.out)
-    headline = report.split("## All scenarios")[0]
-    print(headline)
-    print(f"wrote {args.out / 'accuracy.md'} and {', '.join(str(p) for p in written)}")
+    with Plan(stages, label="accuracy", quiet=args.quiet) as plan:
+        for k, scenario in enumerate(cases, 1):
+            where = (f"scenario {k}/{len(cases)} (class {scenario['road_class']}, "
+                     f"{scenario['speed']:g} m/s, mismatch {scenario['mismatch']:.0%}, "
+                     f"noise {scenario['noise']:g} m/s²)")
+            with plan.stage("tune", f"{where}: tuning the gains"):
+                gains = {s: tune_gains(scenario, s, args) for s in SENSOR_SETS}
+            for name, plant in the_plants.items():
+                with plan.stage(f"evaluate {name}", f"{where}: {name} plant") as stage:
+                    new = evaluate(scenario, name, plant, gains, args)
+                    rows.extend(new)
+                    best = min(new, key=lambda r: r["rel_rms"])
+                    stage.done(f"{where}: {name} plant, best {best['estimator']} "
+                               f"({best['sensors']}) relative RMS error "
+                               f"{best['rel_rms']:.3f}")
+        seconds = time.perf_counter() - start
+        report = markdown(rows, args, seconds)
+        (args.out / "accuracy.md").write_text(report)
+        written = plot(rows, sweeps, args.out, plan)
+    if not args.quiet:
+        headline = report.split("## All scenarios")[0]
+        print(headline)
+        print(f"wrote {args.out / 'accuracy.md'} and {', '.join(str(p) for p in written)}")
 
 
 if __name__ == "__main__":
