@@ -93,3 +93,28 @@ def test_a_terminal_gets_one_bar():
 def test_bad_settings_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Progress(**kwargs, quiet=True)
+
+
+def test_plan_corrects_the_estimates_of_a_kind_by_its_measured_stages():
+    from road_env.progress import Plan
+
+    log = io.StringIO()
+    with Plan([("slow", 0.01), ("slow", 0.01), ("slow", 0.01), ("other", 1.0)],
+              stream=log, terminal=False, heartbeat_s=60) as plan:
+        assert plan.progress.total == pytest.approx(1.03)
+        with plan.stage("slow", "first"):
+            time.sleep(0.1)  # ten times its estimate
+        progress = plan.progress
+        measured = progress.done_cost
+        assert measured >= 0.1
+        # The two slow stages left are re-estimated at the measured rate; 'other' is not.
+        assert progress.total == pytest.approx(measured + 2 * measured + 1.0, rel=1e-6)
+        plan.drop("slow")  # one will not run
+        assert progress.total == pytest.approx(measured + measured + 1.0, rel=1e-6)
+        with plan.stage("other", "half way") as stage:
+            time.sleep(0.05)
+            stage.advance_to(0.5)  # past 10 %: its own rate, 0.1 s for the stage
+            assert progress.total == pytest.approx(measured * 2 + 0.1, abs=0.03)
+    assert "half way" in log.getvalue()
+    # One slow stage never ran: it is what is left.
+    assert progress.total - progress.done_cost == pytest.approx(measured, rel=1e-6)

@@ -1,0 +1,59 @@
+"""optimizers.reporting.tables: columns from row dicts, fitted to the terminal, all in CSV."""
+
+import csv
+import math
+
+from optimizers.reporting.tables import (
+    Column,
+    comparison_columns,
+    fit_columns,
+    format_rows,
+    number,
+    text,
+    write_rows,
+)
+
+ROWS = [
+    {"optimizer": "ga+nelder-mead", "test_penalty_mean": 0.1709218123456,
+     "test_penalty_std": 3.2e-4, "relative_rms_pct": 39.6, "iri_error_pct": 7.65,
+     "frequency_penalty": 0.00275, "train_penalty_mean": 0.1377936, "evaluations": 100,
+     "evals_to_1pct": 68, "reached_1pct": "2/2", "evals_to_0.1pct": None,
+     "reached_0.1pct": "0/2", "wall_time_s": 0.46, "G": 20.0, "H_sprung": 9.333,
+     "at_bounds": "G high"},
+    # A row of another kind: keys it lacks, NaN where it has no value, a long name.
+    {"optimizer": "kalman-smoother (reference)", "test_penalty_mean": 0.01709,
+     "test_penalty_std": math.nan, "relative_rms_pct": 12.4, "G": math.nan},
+]
+
+
+def test_terminal_table_fits_100_columns_and_keeps_the_essential_ones():
+    table = format_rows(ROWS, comparison_columns(["G", "H_sprung"]), width=100)
+    lines = table.splitlines()
+    assert max(map(len, lines)) <= 100
+    assert "0.1709218 ± 3.2e-04" in table and "20 (hi)" in table  # bound marked on the gain
+    assert "never (0/2)" not in table  # the 0.1 % column went first: it did not fit
+    assert any(line.startswith("kalman-smoother ") for line in lines)
+    assert any(line.strip() == "(reference)" for line in lines)  # wrapped, not cut
+    reference = next(line for line in lines if line.startswith("kalman-smoother"))
+    assert "0.01709" in reference and " ± " not in reference and reference.endswith("-")
+
+
+def test_a_wide_table_drops_the_highest_priority_columns_first():
+    columns = [Column("name", text("optimizer"), left=True),
+               Column("a long optional header", number("G", ".3g"), priority=2),
+               Column("kept", number("relative_rms_pct", ".1f"), priority=1)]
+    assert fit_columns(ROWS, columns, 1000) == columns
+    assert [c.header for c in fit_columns(ROWS, columns, 40)] == ["name", "kept"]
+    assert [c.header for c in fit_columns(ROWS, columns, 5)] == ["name"]
+
+
+def test_markdown_has_every_column_and_csv_every_key_at_full_precision(tmp_path):
+    columns = comparison_columns(["G", "H_sprung"])
+    markdown = format_rows(ROWS, columns, markdown=True)
+    assert markdown.splitlines()[0].count("|") == len(columns) + 1
+    path = write_rows(tmp_path / "t.csv", ROWS)
+    with path.open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0]) == list(ROWS[0])  # every key of every row
+    assert float(rows[0]["test_penalty_mean"]) == ROWS[0]["test_penalty_mean"]
+    assert rows[1]["evaluations"] == "" and rows[1]["G"] == "nan"
