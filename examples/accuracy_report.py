@@ -27,7 +27,7 @@ recovered road against the true road's.
 Writes ``accuracy.md`` (headline and full tables) and PNG plots to ``--out``.
 
 Run: ``PYTHONPATH=$PWD python examples/accuracy_report.py --out out/accuracy`` (minutes:
-see the README for times measured) or ``--quick`` (under a minute); ``--quiet`` for no
+see the README for times measured) or ``--quick`` (about 25 s of CPU); ``--quiet`` for no
 progress (a line per scenario and plant, and one at least every 5 s, when not a terminal).
 """
 
@@ -267,7 +267,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("out/accuracy"),
                         help="output directory (default out/accuracy)")
-    parser.add_argument("--quick", action="store_true", help="a small sweep, under a minute")
+    parser.add_argument("--quick", action="store_true", help="a small sweep, about 25 s of CPU")
     parser.add_argument("--seed", type=int, default=1, help="test-drive seed (default 1)")
     parser.add_argument("--quiet", action="store_true",
                         help="no progress and no headline on the terminal")

@@ -6,7 +6,8 @@ none of them saw. The RL plug-in trains a policy on AdaptiveGain-v0 drives of th
 problem (its budget is in 1 s windows, --set rl.timesteps=N). A second table scores every
 method on held-out drives whose speed and road class change: static gains held constant,
 the policy adapting every window. Both tables go to the terminal and, as CSV and Markdown,
-to ``--out`` with the figures.
+to ``--out`` with the figures and ``report.html``, all of it on one page
+(:mod:`optimizers.reporting`).
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ SENSORS_HELP = ("accelerometers of the problem (default sprung: with an unsprung
 HELP = __doc__.replace("``", "") + """
 examples:
   python -m optimizers.compare                      every optimiser, default budget and seeds
-  python -m optimizers.compare --quick              a smaller problem, under a minute
+  python -m optimizers.compare --quick              a smaller problem, about 50 s of CPU
   python -m optimizers.compare --sensors both       both accelerometers (nearly degenerate)
   python -m optimizers.compare --set rl.timesteps=20000   train the RL policy longer
   python -m optimizers.compare --optimizers ga,cmaes --budget 500 --seeds 5
@@ -178,8 +179,10 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
                     stage.status(f"{label}: training, {steps}/{total} steps")
 
                 optimizer.training_progress = trained
+                # A policy's evaluations are of its typical gains only: its training
+                # is its progress.
                 result = optimizer.optimize(problem, budget, seed, executor=executor,
-                                            progress=None if result_is_policy(optimizer)
+                                            progress=None if optimizer.trains_policy
                                             else evaluated)
                 runs[name].append(Run(result, score_result(scorer, result)))
                 best = min(best, result.penalty)
@@ -215,11 +218,6 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
             kalman = kalman_reference(scorer)
     return Comparison(settings, budget, tuple(seeds), runs, time.perf_counter() - started,
                       (adaptive.n_drives, adaptive.duration), kalman)
-
-
-def result_is_policy(optimizer: object) -> bool:
-    """Whether ``optimizer`` trains a policy (its progress is its training, not evaluations)."""
-    return bool(getattr(optimizer, "trains_policy", False))
 
 
 def score_result(scorer: TestScorer, result: Result) -> TestScore:
@@ -343,11 +341,12 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"a small problem ({QUICK_SETTINGS.n_roads} training drives x "
              f"{QUICK_SETTINGS.duration:g} s at {QUICK_SETTINGS.fs:g} Hz, "
              f"{QUICK_SETTINGS.n_test_roads} test drives), budget {QUICK_BUDGET}, "
-             f"{QUICK_SEEDS} seeds: under a minute")
+             f"{QUICK_SEEDS} seeds: about 50 s of CPU")
     parser.add_argument(
         "--out", type=Path, default=Path("results/compare"), metavar="DIR",
-        help="where the table (comparison.csv, comparison.md, runs.csv) and the figures "
-             "(convergence.png, recovery.png, frequency_response.png) go "
+        help="where the tables (comparison.csv, comparison.md, adaptive.csv, runs.csv), "
+             "the figures (convergence.png, recovery.png, frequency_response.png, "
+             "adaptive.png) and report.html, all of it on one page, go "
              "(default results/compare)")
     parser.add_argument(
         "--export", type=Path, default=None, metavar="FILE",
@@ -367,8 +366,8 @@ def build_parser() -> argparse.ArgumentParser:
              "(needs the 'dask' extra; the workers need road-env installed)")
     parser.add_argument(
         "--quiet", action="store_true",
-        help="no progress bar and no table on the terminal (progress bars are also off "
-             "when stderr is not a terminal)")
+        help="no progress and no tables on the terminal (progress: a bar on a terminal, "
+             "else a line per optimiser and seed and one at least every 5 s)")
     return parser
 
 
