@@ -131,17 +131,19 @@ def plan_comparison(settings: ProblemSettings, names: Sequence[str], budget: int
     Starts at once with a line saying so; measuring takes a second or so.
     """
     plan = Plan(label="compare", **progress)
-    _startup.stop()  # the plan's progress from here
-    with plan.stage("setup", f"measured the cost of each stage ({len(names)} optimisers x "
-                             f"{len(seeds)} seeds, budget {budget})"):
-        plan.progress.status("measuring the cost of each stage")
-        if any(registry.get(name).trains_policy for name in names):
-            # Imported now, not inside the first training, so its time is not a training's.
-            import stable_baselines3  # noqa: F401
-        costs = measure_unit_costs(settings, build_problem(settings), TestScorer(settings))
+    _startup.stop()  # the plan's progress from here, with a line at once
+    plan.progress.line(f"measuring the cost of each stage ({len(names)} optimisers x "
+                       f"{len(seeds)} seeds, budget {budget})")
+    started = time.perf_counter()
+    plan.progress.status("measuring the cost of each stage")
+    if any(registry.get(name).trains_policy for name in names):
+        # Imported now, not inside the first training, so its time is not a training's.
+        import stable_baselines3  # noqa: F401
+    costs = measure_unit_costs(settings, build_problem(settings), TestScorer(settings))
     plan.add(comparison_stages(costs, settings, names, budget, seeds, options or {},
                                adaptive_test, reference)
              + (list(REPORT_STAGES) if report else []))
+    plan.count(time.perf_counter() - started)  # done already: part of the run's time
     return plan
 
 

@@ -26,8 +26,8 @@ __all__ = ["REPORT_STAGES", "UnitCosts", "comparison_stages", "measure_unit_cost
            "run_kind"]
 
 #: PPO's seconds per training timestep over the environment's seconds per window
-#: (measured 2.0-3.6 on 2 shared cores; the Plan corrects it after the first seed).
-PPO_OVERHEAD = 3.0
+#: (measured 2.0-4.4 on 2 shared cores; the Plan corrects it after the first seed).
+PPO_OVERHEAD = 4.0
 #: Report stages: (kind, seconds) measured for ``--quick`` on 2 shared cores (the first
 #: figure imports matplotlib); corrected like every other kind once the first has run.
 REPORT_STAGES: tuple[tuple[str, float], ...] = (

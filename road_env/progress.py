@@ -382,6 +382,11 @@ class Plan:
             self.progress.estimate(self._finished, self._finished + self._remaining())
             self.progress.line(stage.result_message or message)
 
+    def count(self, seconds: float) -> None:
+        """Count ``seconds`` of work done outside any stage (a setup) as done."""
+        self._finished += max(float(seconds), 0.0)
+        self.progress.estimate(self._finished, self._finished + self._remaining())
+
     def drop(self, kind: str) -> None:
         """Drop the next planned stage of ``kind`` (it will not run, e.g. its result was
         known already)."""
