@@ -46,7 +46,7 @@ def _padded(history: np.ndarray, length: int) -> np.ndarray:
 def plot_convergence(runs: Mapping[str, Sequence[Result]], path: Path,
                      colours: Mapping[str, str] | None = None) -> Path:
     """Excess of the best training penalty so far over the best any run found, on a log
-    axis: the median over seeds, and the range of the seeds shaded.
+    axis: the median over seeds bold, and each seed thin (the spread).
 
     The penalties themselves often agree to three digits, so the excess is where methods
     differ; a run that found the overall best sits on the floor (:data:`EXCESS_FLOOR`).
@@ -68,15 +68,16 @@ def plot_convergence(runs: Mapping[str, Sequence[Result]], path: Path,
         axis.step(evaluations, median, where="post", color=colours[name], linewidth=1.8,
                   label=label, marker="o" if length < 0.2 * longest else None,
                   markersize=3)
-        if len(results) > 1:
-            axis.fill_between(evaluations, excess.min(axis=0), excess.max(axis=0),
-                              step="post", color=colours[name], alpha=0.12, linewidth=0)
+        if len(results) > 1:  # the spread: every seed, thin (bands of many methods muddle)
+            for seed_excess in excess:
+                axis.step(evaluations, seed_excess, where="post", color=colours[name],
+                          linewidth=0.7, alpha=0.35)
     axis.axhline(0.01, color="0.35", linestyle=":", linewidth=1)
     axis.text(longest, 0.01, "1 % ", color="0.35", ha="right", va="bottom")
     axis.set(xlabel="penalty evaluations", yscale="log", xlim=(1, longest),
              ylabel="best penalty so far / best of all runs - 1",
              title=f"Excess over the best training penalty of all runs ({best:.6g})\n"
-                   f"median over seeds, their range shaded")
+                   f"median over seeds bold, each seed thin")
     axis.set_ylim(bottom=EXCESS_FLOOR / 2)
     axis.grid(True, which="major", alpha=0.3)
     fig.legend(loc="outside right upper", title="median excess at the end", fontsize=9,
@@ -173,14 +174,17 @@ def plot_frequency_response(gains_by_name: Mapping[str, np.ndarray], car, sensor
               label="frequency-penalty points")
     axis.axhline(1.0, color="black", linestyle="--", linewidth=1.2, zorder=4,
                  label="ideal: |T| = 1")
-    for name, gains in gains_by_name.items():
-        gains = np.asarray(gains, dtype=float)
-        response = RecoveryObserver(model, gains[0], gains[1:]).frequency_response(frequencies)
+    responses = {name: np.abs(RecoveryObserver(model, g[0], g[1:]).frequency_response(
+        frequencies)) for name, g in ((n, np.asarray(v, dtype=float))
+                                      for n, v in gains_by_name.items())}
+    for name, response in responses.items():
         best = name == winner
-        axis.loglog(frequencies, np.abs(response), color=colours[name],
+        label = f"{name} (winner)" if best else name
+        if not best and np.max(np.abs(np.log(response / responses[winner]))) < 0.02:
+            label = f"{name} (within 2 % of the winner: under it)"
+        axis.loglog(frequencies, response, color=colours[name],
                     linewidth=2.6 if best else 1.0, alpha=1.0 if best else 0.45,
-                    zorder=5 if best else 3,
-                    label=f"{name} (winner)" if best else name)
+                    zorder=5 if best else 3, label=label)
     axis.set(xlabel="frequency, Hz", ylabel="|recovered / true road|",
              title="Road to recovered road on the nominal car\neach method's best gains "
                    "(the winner bold)")

@@ -25,7 +25,7 @@ __all__ = ["FIGURE_CAPTIONS", "html_table", "write_page"]
 FIGURE_CAPTIONS = {
     "convergence.png": "Convergence: how far above the best training penalty of all runs "
                        "each method's best so far is, against penalty evaluations (log "
-                       "axis; median over seeds, their range shaded).",
+                       "axis; median over seeds bold, each seed thin).",
     "recovery.png": "The winner's recovered road against the true one on a held-out test "
                     "drive (both high-passed), over a few seconds, with the error below.",
     "frequency_response.png": "Road to recovered road on the nominal car for each method's "
