@@ -66,6 +66,8 @@ def make_env(settings: ProblemSettings, duration: float | None = None,
                            parameter_spread=r.parameter_spread, waviness=r.waviness,
                            band=r.band, g_range=settings.g_range, h_range=settings.h_range,
                            initial_gains=initial_gains,
+                           method=settings.method, ratio_span=settings.ratio_span,
+                           leak_range=settings.leak_range,
                            # A half car needs one speed per drive; these drives change it.
                            plant=settings.plant if settings.plant != "half-car" else "linear")
 

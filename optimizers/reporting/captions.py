@@ -7,6 +7,7 @@ or the report page can wrap them to any width.
 
 from __future__ import annotations
 
+import textwrap
 from typing import TYPE_CHECKING
 
 from optimizers.comparison import NEAR_BEST, REFERENCE_NAME, VERY_NEAR_BEST
@@ -14,7 +15,10 @@ from optimizers.comparison import NEAR_BEST, REFERENCE_NAME, VERY_NEAR_BEST
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
 
-__all__ = ["adaptive_caption", "adaptive_verdict", "caption"]
+__all__ = ["adaptive_caption", "adaptive_verdict", "caption", "wrapped"]
+
+#: What the caption says of a recovery structure other than the observer.
+_STRUCTURE = {"tyre-force": ", tyre-force recovery (a = ms/kt, b = mu/kt, leak rate)"}
 
 
 def adaptive_verdict(comparison: Comparison) -> str:
@@ -59,7 +63,8 @@ def adaptive_caption(comparison: Comparison) -> str:
 def caption(comparison: Comparison) -> str:
     s = comparison.settings
     return (f"Training: {s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
-            f"{s.train_seed}), sensors {s.sensors}; test: {s.n_test_roads} held-out drives "
+            f"{s.train_seed}), sensors {s.sensors}"
+            f"{_STRUCTURE.get(s.method, '')}; test: {s.n_test_roads} held-out drives "
             f"(seed {s.test_seed}). Budget {comparison.budget} penalty evaluations, seeds "
             f"{', '.join(map(str, comparison.seeds))}. Test metrics are means over seeds; "
             f"gains are those of each optimiser's best training run. 'evals to "
@@ -81,3 +86,8 @@ def caption(comparison: Comparison) -> str:
                f"adaptive policy is scored in the second table."
                if comparison.policy_names else ""))
 
+
+
+def wrapped(text: str, width: int = 100) -> str:
+    """``text`` wrapped to ``width`` columns, for the terminal."""
+    return textwrap.fill(text, width, break_long_words=False, break_on_hyphens=False)

@@ -92,7 +92,7 @@ def _optional(checker: Checker) -> Checker:
 
 def _gains(value: Any, where: str, ctx: _Context) -> np.ndarray:
     gains = _fields.vector(value, where, ctx.shapes["gains"][0], minimum=-1e6, maximum=1e6)
-    if not gains[0] > 0:
+    if not gains[0] > 0:  # G, or the tyre-force ratio a
         raise ValueError(f"{where}[0]: G must be positive, got {gains[0]!r}")
     return gains
 
@@ -218,8 +218,9 @@ def _check_consistency(state: dict, ctx: _Context) -> None:
                              "policy")
         if state["pending_gains"] is not None:
             raise ValueError("pending_gains: must be null without a policy")
-        if not np.array_equal(state["gains"], [template.gain_file.G, *template.gain_file.H]):
-            raise ValueError("gains: must be the gain file's G and H (it has no policy)")
+        if not np.array_equal(state["gains"], template.gain_file.parameters):
+            names = "a, b and leak" if template.gain_file.method == "tyre-force" else "G and H"
+            raise ValueError(f"gains: must be the gain file's {names} (it has no policy)")
     else:
         if state["window_fill"] != n % window:
             raise ValueError(f"window_fill: must be n_samples mod {window} (window of "
