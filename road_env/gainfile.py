@@ -93,6 +93,8 @@ _PROVENANCE_FIELDS = ("optimiser", "heldout_penalty", "heldout_relative_rms", "h
                       "seed", "package_version", "created_utc", "notes")
 #: Largest gain file read (bytes): room for policies of hundreds of thousands of weights.
 MAX_GAIN_FILE_BYTES = 16_000_000
+#: Longest policy window (samples): the runtime holds one window in memory.
+MAX_WINDOW_SAMPLES = 1 << 22
 #: Ranges (inclusive, SI units) of the gain file's numbers, one entry per field; far wider
 #: than any real car or tuning, narrow enough that nothing downstream overflows.
 RANGES: dict[str, tuple[float, float]] = {
@@ -317,8 +319,9 @@ def _validate(data: Any) -> GainFile:
         if round(policy.window_s * fs) < 2:
             raise ValueError(f"policy.window_s: {policy.window_s} s is under 2 samples at "
                              f"{fs} Hz")
-        if policy.window_s > 3600:
-            raise ValueError(f"policy.window_s: at most 3600 s, got {policy.window_s!r}")
+        if round(policy.window_s * fs) > MAX_WINDOW_SAMPLES:
+            raise ValueError(f"policy.window_s: {policy.window_s!r} s is over "
+                             f"{MAX_WINDOW_SAMPLES} samples at {fs} Hz")
         for name, key in (("g_range", "G"), ("h_range", "H")):
             low, high = RANGES[key]
             span = getattr(policy.bounds, name)

@@ -231,6 +231,8 @@ POLICY_CHANGES = [
     ("policy.layers.1.weights", [[1.0] * 7] * 3, "layers[1] takes 7 inputs, expected 8"),
     ("policy.input_std", [1.0] * 3, "input_mean and input_std must have 10 entries"),
     ("policy.window_s", 0.001, "policy.window_s: 0.001 s is under 2 samples"),
+    ("policy.window_s", 1e5, "policy.window_s: 100000.0 s is over 4194304 samples"),
+    ("policy.bounds.h_range", [1.0, 1e300], "policy.bounds.h_range: [1.0, 1e+300] must lie"),
     ("policy.output", "softmax", "policy.output: must be one of"),
     ("policy.features.version", 99, "feature version 99"),
     ("policy.bounds.g_range", [3.0, 1.0], "policy.bounds: GainBounds.g_range"),

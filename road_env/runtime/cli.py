@@ -246,6 +246,8 @@ class _Output:
     def open(self) -> None:
         """Create the temporary file (or open the device); nothing of the target changes."""
         if self.path is None:
+            if sys.stdout is None:
+                raise UsageError("standard output is closed: give --output FILE")
             self.stream = sys.stdout
             return
         try:
@@ -263,24 +265,37 @@ class _Output:
         self._pending = text  # written with the first rows
 
     def write(self, rows: np.ndarray) -> None:
-        if self._pending:
-            self.stream.write(self._pending)
-            self._pending = ""
-        write_rows(self.stream, rows)
+        try:
+            if self._pending:
+                self.stream.write(self._pending)
+                self._pending = ""
+            write_rows(self.stream, rows)
+        except OSError as error:
+            raise self._named(error) from None
 
     def commit(self) -> None:
         """Flush, and move the temporary file into place."""
-        if self._pending:
-            self.stream.write(self._pending)
-            self._pending = ""
-        self.stream.flush()
-        if self._temporary is None:
-            return
-        os.fsync(self.stream.fileno())
-        os.chmod(self._temporary, self._mode if self._mode is not None else new_file_mode())
-        self.stream.close()
-        os.replace(self._temporary, self.path)
-        self._temporary = None
+        try:
+            if self._pending:
+                self.stream.write(self._pending)
+                self._pending = ""
+            self.stream.flush()
+            if self._temporary is None:
+                return
+            os.fsync(self.stream.fileno())
+            os.chmod(self._temporary, self._mode if self._mode is not None
+                     else new_file_mode())
+            self.stream.close()
+            os.replace(self._temporary, self.path)
+            self._temporary = None
+        except OSError as error:
+            raise self._named(error) from None
+
+    def _named(self, error: OSError) -> OSError:
+        """The error, naming the output (a write error names no file of its own)."""
+        if not error.filename:
+            error.filename = "standard output" if self.path is None else self.name
+        return error
 
     def discard(self) -> None:
         """Remove the temporary file, leaving the target as it was."""
@@ -330,7 +345,8 @@ def _check_paths(args: argparse.Namespace) -> None:
         raise UsageError(f"--output and --save-state are the same file {args.output}")
     if args.input != "-" and args.output == "-":
         try:  # `--input X >> X` would read its own output forever
-            if os.path.samestat(os.fstat(sys.stdout.fileno()), os.stat(args.input)):
+            if sys.stdout is not None and os.path.samestat(os.fstat(sys.stdout.fileno()),
+                                                           os.stat(args.input)):
                 raise UsageError(f"standard output is the --input file {args.input}: refused")
         except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
             pass
@@ -341,6 +357,8 @@ def _open_input(name: str) -> TextIO:
     that they make a bad value on their line rather than a failure of the whole read."""
     options = {"encoding": "utf-8-sig", "errors": "surrogateescape", "newline": ""}
     if name == "-":
+        if sys.stdin is None:
+            raise UsageError("standard input is closed: give --input FILE")
         buffer = getattr(sys.stdin, "buffer", None)
         return sys.stdin if buffer is None else io.TextIOWrapper(buffer, **options)
     try:
@@ -349,11 +367,18 @@ def _open_input(name: str) -> TextIO:
         raise UsageError(f"--input {name}: cannot open: {error.strerror}") from None
 
 
-def _error(message: str) -> None:
+def _say(text: str) -> None:
+    """A line on stderr, if there is one (``print(file=None)`` would write to stdout)."""
+    if sys.stderr is None:
+        return
     try:
-        print(f"error: {message}", file=sys.stderr)
-    except OSError:  # stderr gone too: the status says it
+        print(text, file=sys.stderr)
+    except (OSError, ValueError):  # stderr gone too: the status says it
         pass
+
+
+def _error(message: str) -> None:
+    _say(f"error: {message}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -396,8 +421,7 @@ def main(argv: list[str] | None = None) -> int:
             pass
         return 4
     except OSError as error:
-        where = error.filename or (args.output if output is not None and output.stream
-                                   else args.input)
+        where = error.filename or ("standard input" if args.input == "-" else args.input)
         _error(f"{where}: {error.strerror or error}")
         return 4
     except KeyboardInterrupt:
@@ -440,7 +464,8 @@ def _read_header(source: TextIO, recoverer: StreamingRecoverer, name: str
 
 def _run(recoverer: StreamingRecoverer, source: TextIO, output: _Output,
          args: argparse.Namespace) -> int:
-    header, columns = _read_header(source, recoverer, args.input)
+    name = "standard input" if args.input == "-" else args.input
+    header, columns = _read_header(source, recoverer, name)
     names = ["time", *recoverer.columns, "speed"]
     n_sensors = len(recoverer.columns)
     strict = recoverer.on_bad == "raise"
@@ -458,10 +483,10 @@ def _run(recoverer: StreamingRecoverer, source: TextIO, output: _Output,
             output.write(error.rows)
             line = int(numbers[error.position])
             detail = problems.get(line, error.reason)
-            _error(f"{args.input}: line {line}: {detail}; {_stop(recoverer, output, args, line)}")
+            _error(f"{name}: line {line}: {detail}; {_stop(recoverer, output, args, line)}")
             return 3
         except FloatingPointError as error:
-            _error(f"{args.input}: lines {line_number}-{line_number + len(lines) - 1}: {error}")
+            _error(f"{name}: lines {line_number}-{line_number + len(lines) - 1}: {error}")
             return 3
         output.write(rows)
         line_number += len(lines)
@@ -470,9 +495,9 @@ def _run(recoverer: StreamingRecoverer, source: TextIO, output: _Output,
     else:
         output.write(recoverer.finish())
     if not args.quiet:
-        print(f"road_env.runtime: {recoverer.n_samples} samples in, {recoverer.n_rows} rows "
-              f"out, {recoverer.repair_summary()}, {recoverer.switches} gain switches, "
-              f"latency {recoverer.latency_s:g} s", file=sys.stderr)
+        _say(f"road_env.runtime: {recoverer.n_samples} samples in, {recoverer.n_rows} rows "
+             f"out, {recoverer.repair_summary()}, {recoverer.switches} gain switches, "
+             f"latency {recoverer.latency_s:g} s")
     return 0
 
 

@@ -53,6 +53,8 @@ MAX_SPEED = 400.0
 MAX_TIME = 1e10
 #: Default longest gap (s) that hold mode fills.
 DEFAULT_MAX_GAP_S = 10.0
+#: Most samples one gap fill inserts (memory stays bounded at any sample rate).
+MAX_FILL_SAMPLES = 1 << 20
 #: Consecutive samples with a repaired time after which hold mode refuses the clock.
 CLOCK_RUN = 4
 #: Kinds of repair in hold mode, as counted in :attr:`StreamingRecoverer.repairs`.
@@ -154,7 +156,8 @@ class StreamingRecoverer:
         Physical bound on |acceleration| in m/s^2 (default 1000, about 100 g): a larger
         value is a bad sample, like NaN.
     max_gap_s : float
-        Longest gap hold mode fills, in seconds (default 10).
+        Longest gap hold mode fills, in seconds (default 10; at most ``MAX_FILL_SAMPLES``,
+        2^20, samples).
 
     Notes
     -----
@@ -186,7 +189,7 @@ class StreamingRecoverer:
         self.dt = 1.0 / self.fs
         self._dt_low = self.dt * (1.0 - rate_tolerance)
         self._dt_high = self.dt * (1.0 + rate_tolerance)
-        self._max_gap_samples = int(self.max_gap_s * self.fs)
+        self._max_gap_samples = min(int(self.max_gap_s * self.fs), MAX_FILL_SAMPLES)
         self.columns = gain_file.sensor_columns
         self.n_sensors = len(self.columns)
         self.policy = gain_file.policy
