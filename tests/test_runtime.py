@@ -326,3 +326,60 @@ def test_hold_mode_repairs_speed(drive):
     np.testing.assert_allclose(rows, expected, rtol=0, atol=1e-12)
     with pytest.raises(BadSampleError, match="bad sample 250: speed is nan"):
         run(gain_file, accel, times, bad_speed)
+
+
+def _hostile_times(times: np.ndarray, edits: list[tuple[int, str]]) -> tuple[np.ndarray, ...]:
+    """Times with duplicated samples, gaps, glitches and NaN values at ``edits``."""
+    keep = np.ones(times.size, dtype=bool)
+    times = times.copy()
+    extra = []
+    for index, kind in edits:
+        if kind == "gap":
+            times[index:] += 7 / FS
+        elif kind == "glitch":
+            times[index] += 0.37 / FS
+        elif kind == "drop":
+            keep[index] = False
+        else:
+            extra.append(index)
+    order = np.sort(np.concatenate([np.flatnonzero(keep), extra]).astype(int), kind="stable")
+    return order, times
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(edits=st.lists(st.tuples(st.integers(1, 2399), st.sampled_from(
+           ["gap", "glitch", "drop", "duplicate"])), max_size=6),
+       nan_at=st.lists(st.integers(0, 2399), max_size=3),
+       sizes=st.lists(st.integers(1, 700), min_size=1, max_size=30))
+def test_hold_repairs_do_not_depend_on_chunking(drive, edits, nan_at, sizes):
+    """Duplicates, gaps and glitches cut anywhere by chunk boundaries: the same rows and
+    counts; every row finite, times strictly increasing."""
+    gain_file = GAIN_FILES["linear-phase"]
+    accel, times, speed = drive
+    order, shifted = _hostile_times(times, edits)
+    accel, times, speed = accel[order].copy(), shifted[order], speed[order]
+    accel[[i for i in nan_at if i < len(times)], 0] = np.nan
+    outcomes = []
+    for chunking in ([len(times)], sizes):
+        recoverer = StreamingRecoverer(gain_file, on_bad="hold")
+        pieces, start = [], 0
+        try:
+            for size in chunking * (len(times) // sum(chunking) + 1):
+                if start >= len(times):
+                    break
+                stop = min(start + size, len(times))
+                pieces.append(recoverer.push(accel[start:stop], times[start:stop]))
+                start = stop
+            pieces.append(recoverer.finish())
+            refused = None
+        except BadSampleError as error:
+            pieces.append(error.rows)
+            refused = error.index
+        rows = np.vstack(pieces)
+        assert np.all(np.isfinite(rows)) and np.all(np.diff(rows[:, 0]) > 0)
+        outcomes.append((rows, refused, dict(recoverer.repairs)))
+    (whole, refused, repairs), (chunked, refused_chunked, repairs_chunked) = outcomes
+    assert refused == refused_chunked
+    if refused is None:
+        assert repairs == repairs_chunked
+    np.testing.assert_allclose(chunked, whole, rtol=0, atol=1e-12)
