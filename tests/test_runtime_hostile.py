@@ -292,3 +292,27 @@ def test_speed_is_ignored_without_a_policy(stream, gains):
     rows = [recoverer.push(accel[:10], times[:10], speed=np.full(10, -1.0)),
             recoverer.push(accel[10:], times[10:], speed=[1.0, 2.0]), recoverer.finish()]
     np.testing.assert_array_equal(np.vstack(rows), reference(gains, accel, times))
+
+
+def test_an_endless_first_line_is_no_header(capsys, gains):
+    if not os.path.exists("/dev/zero"):
+        pytest.skip("no /dev/zero")
+    assert main(["--gains", str(gains), "--input", "/dev/zero"]) == 2
+    assert "line 1: no header line within the first 1,048,576 characters" in (
+        capsys.readouterr().err)
+
+
+def test_version_1_state_files_still_resume(stream, gains):
+    accel, times = stream
+    gain_file = read_gain_file(gains)
+    first = StreamingRecoverer(gain_file)
+    rows = [first.push(accel[:300], times[:300])]
+    state = first.state_dict()
+    for name in ("max_accel", "max_gap_s", "repairs", "clock_run"):
+        del state[name]
+    state["version"] = 1
+    second = StreamingRecoverer.from_state(gain_file, state)
+    assert second.max_accel == 1000.0 and second.repairs["held_values"] == 0
+    rows += [second.push(accel[300:], times[300:]), second.finish()]
+    np.testing.assert_allclose(np.vstack(rows), reference(gains, accel, times), rtol=0,
+                               atol=1e-12)

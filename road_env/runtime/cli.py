@@ -208,6 +208,8 @@ def write_rows(stream: TextIO, rows: np.ndarray) -> None:
         stream.write(("%r,%r\n" * rows.shape[0]) % tuple(rows.ravel().tolist()))
 
 
+#: Longest header line read (characters): an endless first line is no header.
+MAX_HEADER_CHARS = 1 << 20
 #: Largest --block-rows: memory stays bounded (a block is held as text and numbers).
 MAX_BLOCK_ROWS = 1 << 22
 
@@ -442,9 +444,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def _read_header(source: TextIO, recoverer: StreamingRecoverer, name: str
                  ) -> tuple[list[str], list[int]]:
-    header_line = source.readline()
+    header_line = source.readline(MAX_HEADER_CHARS + 1)
     if not header_line:
         raise UsageError(f"{name}: empty input, no header line")
+    if len(header_line) > MAX_HEADER_CHARS:
+        raise UsageError(f"{name}: line 1: no header line within the first "
+                         f"{MAX_HEADER_CHARS:,} characters")
     header = [field.strip() for field in next(csv.reader([header_line],
                                                          skipinitialspace=True), [])]
     wanted = ["time", *recoverer.columns] + (["speed"] if recoverer.policy is not None else [])
