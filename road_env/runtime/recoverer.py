@@ -425,6 +425,17 @@ class StreamingRecoverer:
         t_last = self._t_last if first == 0 else float(times[first - 1])
         v_last = self._last_speed if (first == 0 or speed is None) else float(speed[first - 1])
         tolerance = self.rate_tolerance * self.dt
+        # Once per chunk: the samples that are not plainly good after their input
+        # predecessor. Between two of them the input runs on its own clock and is copied
+        # whole, so the Python loop below visits only suspects and their successors.
+        input_steps = np.diff(times, prepend=np.nan)
+        suspect = ~((np.abs(accel) <= self.max_accel).all(axis=1)
+                    & (np.abs(times) <= MAX_TIME)
+                    & (input_steps >= self._dt_low) & (input_steps <= self._dt_high))
+        if speed is not None:
+            suspect |= ~((speed >= 0) & (speed <= MAX_SPEED))
+        suspects = np.flatnonzero(suspect).tolist()
+        next_suspect = 0
         refusal = None
         k = first
         while k < n:
@@ -443,7 +454,7 @@ class StreamingRecoverer:
                     self.repairs["dropped_duplicates"] += 1
                     self.repaired += 1
                     k += 1
-                    continue
+                    continue  # the next sample is checked against the same t_last
                 else:
                     steps = round(step / self.dt) if math.isfinite(step) else 0
                     if (abs(t) <= MAX_TIME and 2 <= steps <= self._max_gap_samples + 1
@@ -489,9 +500,12 @@ class StreamingRecoverer:
                 pieces_v.append(np.array([v]))
             prev, t_last, v_last = row, t, v
             k += 1
-            # Copy the good stretch that follows in one piece.
-            rest = self._first_bad(accel[k:], times[k:], _tail(speed, k), t_last)
-            stop = n if rest is None else k + rest
+            if t != float(times[k - 1]):
+                continue  # retimed: the next sample's step is not its input step
+            # On the input's clock again: copy up to the next suspect.
+            while next_suspect < len(suspects) and suspects[next_suspect] < k:
+                next_suspect += 1
+            stop = suspects[next_suspect] if next_suspect < len(suspects) else n
             if stop > k:
                 pieces_a.append(accel[k:stop])
                 pieces_t.append(times[k:stop])
