@@ -59,7 +59,8 @@ bad samples: an empty, non-numeric (or not UTF-8), NaN or infinite value; an acc
   with status 3. The rows the linear-phase filter still holds are then completed as at
   the end of a stream, or, with --save-state, kept in the saved state instead: fix the
   line and run again with --resume STATE on the header plus the lines from the bad one
-  on, and the two outputs together are exactly those of one run on the fixed input.
+  on, and the two outputs together are the rows of one run on the fixed input (the same
+  times; values to rounding, ~1e-15 m, where the blocks are cut elsewhere).
   With --on-bad hold the runtime repairs and counts (summary on stderr, per kind):
     a bad value                 the last good value of its column ("held values")
     a time repeating the last   the line is dropped ("dropped duplicates")
