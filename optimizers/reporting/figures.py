@@ -19,6 +19,7 @@ from optimizers.problem import TestScorer
 from road_env.observer import RecoveryObserver
 from road_env.progress import Plan
 from road_env.statespace import quarter_car_model
+from road_env.tyre_force import TyreForceRecovery
 
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
@@ -151,14 +152,16 @@ def plot_frequency_response(gains_by_name: Mapping[str, np.ndarray], car, sensor
                             fs: float, marks_hz: Sequence[float], path: Path,
                             highpass_hz: float | None = None,
                             winner: str | None = None,
-                            colours: Mapping[str, str] | None = None) -> Path:
+                            colours: Mapping[str, str] | None = None,
+                            method: str = "observer") -> Path:
     """``|T(j 2 pi f)|`` road to recovered road, on the nominal car, for each optimiser.
 
     The winner is drawn bold in its colour, the others thin and faint; the reference is
     the ideal ``|T| = 1`` (dashed), with the frequency penalty's points (dotted) and the
     band below the high-pass (shaded). Down to 1 mHz: the observer's slow mode (set by
     ``G`` and ``H``) lies far below the high-pass, where the time-domain penalty cannot
-    see it.
+    see it. With ``method="tyre-force"`` the gains are ``[a, b, leak]`` of
+    :class:`road_env.TyreForceRecovery`.
     """
     model = quarter_car_model(car, sensors)
     frequencies = np.logspace(-3, np.log10(fs / 2), 400)
@@ -174,9 +177,8 @@ def plot_frequency_response(gains_by_name: Mapping[str, np.ndarray], car, sensor
               label="frequency-penalty points")
     axis.axhline(1.0, color="black", linestyle="--", linewidth=1.2, zorder=4,
                  label="ideal: |T| = 1")
-    responses = {name: np.abs(RecoveryObserver(model, g[0], g[1:]).frequency_response(
-        frequencies)) for name, g in ((n, np.asarray(v, dtype=float))
-                                      for n, v in gains_by_name.items())}
+    responses = {name: np.abs(_response(model, np.asarray(g, dtype=float), frequencies,
+                                        method)) for name, g in gains_by_name.items()}
     for name, response in responses.items():
         best = name == winner
         label = f"{name} (winner)" if best else name
@@ -194,6 +196,13 @@ def plot_frequency_response(gains_by_name: Mapping[str, np.ndarray], car, sensor
     fig.legend([handles[i] for i in order], [labels[i] for i in order],
                loc="outside right upper", fontsize=9, frameon=False)
     return _save(fig, path)
+
+
+def _response(model, gains: np.ndarray, frequencies: np.ndarray, method: str) -> np.ndarray:
+    """Road-to-recovered-road response of one structure's parameters on ``model``."""
+    if method == "tyre-force":
+        return TyreForceRecovery.from_parameters(gains).frequency_response(frequencies, model)
+    return RecoveryObserver(model, gains[0], gains[1:]).frequency_response(frequencies)
 
 
 #: Shades of the ISO 8608 classes behind the adaptive figure (rougher: darker).
@@ -289,7 +298,7 @@ def write_figures(comparison: Comparison, out: Path, plan: Plan | None = None) -
             {n: comparison.best_run(n).result.gains for n in comparison.runs}, s.car,
             s.sensors, s.fs, s.frequencies_hz, out / "frequency_response.png",
             highpass_hz=scorer.highpass.cutoff_hz, winner=comparison.winner,
-            colours=colours)),
+            colours=colours, method=s.method)),
     ]
     best_static = comparison.best_static_adaptive
     if comparison.policy_names and best_static is not None:
