@@ -153,6 +153,21 @@ def test_hold_fills_a_gap_then_follows_the_input_clock(tmp_path, capsys, stream,
     assert "line 405: time jumps 1.005 s" in err and "4 samples in a row" in err
 
 
+def test_gap_fill_times_read_as_the_logger_writes_them(tmp_path, stream, gains):
+    # A logger writes i / FS in decimals; the filled samples' times must be the same
+    # numbers the gapless log carries (not t_last + k dt with its last-digit drift).
+    accel, _ = stream
+    times = np.array([float(f"{i / FS:.3f}") for i in range(N)])
+    status, whole = run(tmp_path, HEADER + "".join(lines_of(accel, times)), "--gains",
+                        str(gains), "--quiet")
+    assert status == 0
+    kept = np.r_[0:300, 500:N]
+    status, filled = run(tmp_path, HEADER + "".join(lines_of(accel[kept], times[kept])),
+                         "--gains", str(gains), "--on-bad", "hold", "--quiet")
+    assert status == 0
+    np.testing.assert_array_equal(rows_of(filled)[:, 0], rows_of(whole)[:, 0])
+
+
 def test_hold_refuses_another_sample_rate(tmp_path, capsys, stream, gains):
     accel, times = stream
     for factor, line in ((2.0, 6), (0.5, 9)):  # at half steps, every other line repeats

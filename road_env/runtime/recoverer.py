@@ -63,6 +63,25 @@ CLOCK_RUN = 4
 #: Kinds of repair in hold mode, as counted in :attr:`StreamingRecoverer.repairs`.
 REPAIR_KINDS = ("held_values", "replaced_times", "dropped_duplicates", "filled_samples",
                 "filled_gaps")
+
+
+def _decimals(t: float) -> int | None:
+    """Decimal places of ``repr(t)``, or None where it has an exponent."""
+    text = repr(t)
+    if "e" in text or "n" in text:
+        return None
+    return len(text.partition(".")[2])
+
+
+def _fill_times(t_last: float, t_next: float, dt: float, count: int) -> np.ndarray:
+    """Times of the ``count`` samples a gap fill inserts after ``t_last``: the expected
+    clock, rounded to the decimal places its two neighbours are written with (so that
+    ``1.118`` is not written ``1.1179999999999999`` between ``1.0`` and ``2.001``)."""
+    times = t_last + dt * np.arange(1, count + 1)
+    places = [_decimals(t_last), _decimals(t_next)]
+    if None not in places and max(places) <= 12:
+        times = np.round(times, max(places))
+    return times
 #: Samples per piece of the observer's block recursion: small enough to stay in cache and
 #: for OpenBLAS to keep its matrix products on one thread (with 65536, it threads them and
 #: a busy machine runs four times slower), large enough to amortise the calls.
@@ -494,7 +513,7 @@ class StreamingRecoverer:
                 held = True
             if filled:
                 pieces_a.append(np.tile(prev, (filled, 1)))
-                pieces_t.append(t_last + self.dt * np.arange(1, filled + 1))
+                pieces_t.append(_fill_times(t_last, t, self.dt, filled))
                 if pieces_v is not None:
                     pieces_v.append(np.full(filled, v_last))
                 self.repairs["filled_samples"] += filled
