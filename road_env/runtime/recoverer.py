@@ -75,13 +75,22 @@ def _decimals(t: float) -> int | None:
 
 def _fill_times(t_last: float, t_next: float, dt: float, count: int) -> np.ndarray:
     """Times of the ``count`` samples a gap fill inserts after ``t_last``: the expected
-    clock, rounded to the decimal places its two neighbours are written with (so that
-    ``1.118`` is not written ``1.1179999999999999`` between ``1.0`` and ``2.001``)."""
+    clock, rounded to as few decimal places as its two neighbours are written with and
+    the clock needs (so that ``1.118`` is not written ``1.1179999999999999`` between
+    ``1.0`` and ``2.001``)."""
     times = t_last + dt * np.arange(1, count + 1)
     places = [_decimals(t_last), _decimals(t_next)]
-    if None not in places and max(places) <= 12:
-        times = np.round(times, max(places))
+    if None in places:
+        return times
+    # Fewest places, from the neighbours' on, that move no time by more than a
+    # millionth of the interval ("1.0" and "2.0" around a 200 Hz gap need 3).
+    for digits in range(max(places), 13):
+        rounded = np.round(times, digits)
+        if np.max(np.abs(rounded - times)) <= 1e-6 * dt:
+            return rounded
     return times
+
+
 #: Samples per piece of the observer's block recursion: small enough to stay in cache and
 #: for OpenBLAS to keep its matrix products on one thread (with 65536, it threads them and
 #: a busy machine runs four times slower), large enough to amortise the calls.
