@@ -198,3 +198,26 @@ def test_the_runtime_chooses_the_gains_the_environment_chose(trained):
     # After window k (0: the lead-in) the runtime's next gains are the env's for k + 1.
     np.testing.assert_allclose(np.array(chosen), drive.gains, rtol=1e-6)
     assert np.ptp(np.log(drive.gains), axis=0).max() > 1e-3  # the gains did change
+
+
+def test_a_zero_correction_policy_scores_exactly_its_base_gains(trained):
+    """The trained policy with its last layer zeroed (no correction) is its base gains.
+
+    The offset, scale, lead-in and float32 action path of the adapting score must reduce
+    to the constant score of the base gains on the same drives, so any gap between the
+    adapting policy and its base gains is the policy's choice, not the plumbing's.
+    """
+    _, result = trained
+    policy = result.policy
+    *hidden, head = policy.layers
+    zero = type(head)(np.zeros_like(head.weights), np.zeros_like(head.bias), head.activation)
+    still = MLPPolicy(features=policy.features, bounds=policy.bounds,
+                      layers=(*hidden, zero), input_mean=policy.input_mean,
+                      input_std=policy.input_std, window_s=policy.window_s,
+                      output=policy.output, input_clip=policy.input_clip,
+                      output_offset=policy.output_offset, output_scale=policy.output_scale)
+    test = AdaptiveTest(SETTINGS, n_drives=2, duration=5.0)
+    adapting = test.score_policy(still, result.gains)
+    constant = test.score_constant(result.gains)
+    np.testing.assert_allclose(adapting.per_drive, constant.per_drive, rtol=1e-6)
+    assert adapting.adaptive and not constant.adaptive
