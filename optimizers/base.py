@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from road_env.gains import GainBounds
+from road_env.gains import GainBounds, _LogBox
 
 __all__ = [
     "BatchObjective",
@@ -76,8 +76,9 @@ class Problem:
 
     def __init__(self, bounds: GainBounds, objective: BatchObjective, *,
                  chunk_size: int | None = None, name: str = "") -> None:
-        if not isinstance(bounds, GainBounds):
-            raise ValueError(f"bounds must be a road_env.GainBounds, got {type(bounds).__name__}")
+        if not isinstance(bounds, _LogBox):
+            raise ValueError(f"bounds must be a log-scaled box such as road_env.GainBounds, "
+                             f"got {type(bounds).__name__}")
         if not callable(objective):
             raise ValueError(f"objective must be callable, got {type(objective).__name__}")
         if chunk_size is not None and (not isinstance(chunk_size, int) or chunk_size < 1):

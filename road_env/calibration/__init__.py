@@ -1,0 +1,36 @@
+"""Calibration: learn the car from its own drives.
+
+* :func:`calibrate` -- a start gain file and drives in, the calibrated gain file out
+  (reference with surveyed profiles, or blind from accelerations and speed), for the
+  tyre-force recovery and for the observer;
+* :class:`Drive` -- one drive's data; :class:`CalibrationError` -- the refusals (too short,
+  too smooth, one sensor where two are needed, no speed);
+* the estimators on arrays: :func:`fit_tyre_ratios` and :func:`fit_suspension_ratios`
+  (blind), :func:`reference_tyre_ratios` and :func:`reference_observer_ratios`
+  (reference).
+
+The command line is ``python -m road_env.calibrate``.
+"""
+
+from road_env.calibration.blind import (
+           SpectralFit,
+           SuspensionFit,
+           fit_suspension_ratios,
+           fit_tyre_ratios,
+)
+from road_env.calibration.calibrate import Calibration, calibrate
+from road_env.calibration.drives import CalibrationError, Drive
+from road_env.calibration.reference import (
+           CarRatioBounds,
+           ObserverReferenceFit,
+           ReferenceFit,
+           car_from_ratios,
+           car_ratios,
+           reference_observer_ratios,
+           reference_tyre_ratios,
+)
+
+__all__ = ["Calibration", "CalibrationError", "CarRatioBounds", "Drive", "ObserverReferenceFit",
+           "ReferenceFit", "SpectralFit", "SuspensionFit", "calibrate", "car_from_ratios",
+           "car_ratios", "fit_suspension_ratios", "fit_tyre_ratios",
+           "reference_observer_ratios", "reference_tyre_ratios"]

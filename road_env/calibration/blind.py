@@ -1,0 +1,306 @@
+"""Blind calibration: the car's ratios from its accelerometers and speed alone.
+
+Tyre ratios ``a = ms/kt``, ``b = mu/kt`` (:func:`fit_tyre_ratios`). The tyre-force
+recovery ``R = zu + a zs'' + b zu''`` is linear in ``(a, b)``, so its periodogram is a
+quadratic form in them over the FFTs of the three signals, computed once. A wrong ``b``
+leaves a wheel-hop-shaped peak or dip (8-12 Hz) in ``|R|^2``, a wrong ``a`` a body-mode
+bump near 1 Hz. The road prior: ISO 8608, a power law ``c f^-w`` in time at constant speed
+over the standard's waveband 0.011-2.83 cycles/m (``w = 2`` for ISO's waviness, fitted
+here so other roads are served too). ``(log a, log b)`` and one ``(c, w)`` per drive are
+fitted by least squares (Gauss-Newton, :func:`scipy.optimize.least_squares`) of the binned
+log periodogram (1/30-decade bins) against the power law, with the accelerometer noise's
+expected contribution removed first. The uncertainty of each ratio is the least-squares
+curvature scaled by the residual variance.
+
+Suspension ratios ``ks/ms``, ``cs/ms`` (:func:`fit_suspension_ratios`): the body's equation
+``zs'' = (ks/ms) d + (cs/ms) d'`` with ``d = zu - zs`` holds whatever the road, so the two
+accelerometers identify them by linear least squares on the band's Fourier coefficients
+(the integrals end-matched, which removes their unknown constants exactly). For a
+nonlinear suspension they are the equivalent linear rates the observer should run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.integrate
+import scipy.optimize
+
+from road_env.calibration.drives import MIN_BLIND_DURATION_S, CalibrationError, Drive, check_drives
+from road_env.calibration.spectra import BandSpectra, LogBins, accelerometer_noise_std
+from road_env.tyre_force import TyreForceRecovery
+
+__all__ = [
+    "ISO8608_WAVEBAND",
+    "SpectralFit",
+    "SuspensionFit",
+    "fit_suspension_ratios",
+    "fit_tyre_ratios",
+    "prior_band",
+    "recovered_spectrum",
+    "wheel_travel",
+]
+
+#: ISO 8608's waveband, cycles/m: where the road prior (a power law) is stated.
+ISO8608_WAVEBAND = (0.011, 2.83)
+#: Frequency band of the spectral fit, Hz, before the speed's waveband limits it: above
+#: the 0.5 Hz high-pass, past the wheel hop.
+FIT_BAND_HZ = (0.6, 40.0)
+#: Log bins per decade of the spectral fit.
+BINS_PER_DECADE = 30
+#: A bin whose expected accelerometer noise exceeds this share of its power is not used.
+NOISE_SHARE = 0.3
+#: Suspension band, Hz: the body mode and the wheel hop, where the suspension force shows.
+SUSPENSION_BAND_HZ = (0.6, 15.0)
+
+
+def prior_band(speed: float, fs: float, band: tuple[float, float] = FIT_BAND_HZ
+               ) -> tuple[float, float]:
+    """The band (Hz) where the road prior holds at ``speed``: ``FIT_BAND_HZ`` within the
+    ISO 8608 waveband in time and below 0.4 ``fs``."""
+    low = max(band[0], speed * ISO8608_WAVEBAND[0])
+    high = min(band[1], speed * ISO8608_WAVEBAND[1], 0.4 * fs)
+    return low, high
+
+
+def wheel_travel(unsprung: np.ndarray, fs: float) -> np.ndarray:
+    """``zu`` from ``zu''`` as the tyre-force recovery integrates it (exact double integral,
+    first-order hold, from rest; :meth:`road_env.TyreForceRecovery.integrator`)."""
+    return TyreForceRecovery((1.0, 1.0), leak=0.0).integrator(fs).simulate(unsprung)[0]
+
+
+@dataclass(frozen=True)
+class SpectralFit:
+    """Result of :func:`fit_tyre_ratios`.
+
+    Attributes
+    ----------
+    a, b : float
+        ``ms/kt`` and ``mu/kt`` in s^2, as the recovery should use them (the runtime's
+        double integration included).
+    a_std, b_std : float
+        One-sigma uncertainties, s^2.
+    waviness : tuple of float
+        Fitted ``w`` per drive.
+    residual_db_start, residual_db : float
+        RMS deviation of the binned recovered-road spectrum from its power law, dB, with
+        the starting ratios and with the fitted ones (the spectrum check).
+    noise_std : tuple of float
+        Accelerometer noise used per drive, m/s^2.
+    bands : tuple of (float, float)
+        Frequency band fitted per drive, Hz.
+    spectra : tuple
+        Per drive ``(bin frequencies Hz, PSD start, PSD fitted, power law fitted)`` for plots,
+        PSD in m^2/Hz.
+    """
+
+    a: float
+    b: float
+    a_std: float
+    b_std: float
+    waviness: tuple[float, ...]
+    residual_db_start: float
+    residual_db: float
+    noise_std: tuple[float, ...]
+    bands: tuple[tuple[float, float], ...]
+    spectra: tuple
+
+
+class _DriveSpectrum:
+    """The quadratic form ``|Z + a S + b U|^2 - noise`` of one drive, binned."""
+
+    def __init__(self, drive: Drive, noise_std: float | None) -> None:
+        if drive.speed is None:
+            raise CalibrationError(f"{drive.name}: no speed")
+        sprung, unsprung = drive.accelerations
+        self.band = prior_band(drive.speed, drive.fs)
+        if self.band[1] / self.band[0] < 10:
+            raise CalibrationError(
+                f"{drive.name}: at {drive.speed:g} m/s and {drive.fs:g} Hz the road prior "
+                f"holds only in {self.band[0]:.3g}-{self.band[1]:.3g} Hz, less than a decade: "
+                f"too slow or too coarse a sample rate for a blind calibration")
+        signals = np.stack([wheel_travel(unsprung, drive.fs), sprung, unsprung])
+        self.spectra = BandSpectra.of(signals, drive.fs, self.band)
+        self.bins = LogBins.over(self.spectra.frequencies, self.band, BINS_PER_DECADE)
+        self.noise_std = (accelerometer_noise_std(sprung, drive.fs) if noise_std is None
+                          else float(noise_std))
+        # The double integrator's response, -1/w^2 in the band (to within 2 % below
+        # 0.4 fs): what it makes of the unsprung accelerometer's noise.
+        w = 2.0 * np.pi * self.spectra.frequencies
+        self._h2 = -1.0 / (w * w)
+        self._n = self.spectra.n_samples
+        self.scale = drive.fs * self._n / 2.0  # |X|^2 to a one-sided PSD
+
+    def noise(self, a: float, b: float) -> np.ndarray:
+        return self._n * self.noise_std ** 2 * ((self._h2 + b) ** 2 + a * a)
+
+    def power(self, a: float, b: float) -> np.ndarray:
+        z, s, u = self.spectra.spectra
+        r = z + a * s + b * u
+        return r.real ** 2 + r.imag ** 2
+
+    def binned(self, a: float, b: float) -> np.ndarray:
+        power = self.power(a, b)
+        clean = np.maximum(power - self.noise(a, b), 1e-3 * power)
+        return self.bins.mean(clean) / self.scale
+
+    def usable(self, a: float, b: float) -> np.ndarray:
+        """Bins whose noise share is below :data:`NOISE_SHARE`."""
+        return self.bins.mean(self.noise(a, b)) < NOISE_SHARE * self.bins.mean(self.power(a, b))
+
+
+def _power_law_fit(log_psd: np.ndarray, log_f: np.ndarray, weights: np.ndarray
+                   ) -> tuple[float, float, np.ndarray]:
+    """Weighted straight line ``log P = c - w log f``; ``(c, w, residuals)``."""
+    design = np.stack([np.ones_like(log_f), -log_f], axis=1) * weights[:, None]
+    coef, *_ = np.linalg.lstsq(design, log_psd * weights, rcond=None)
+    return float(coef[0]), float(coef[1]), log_psd - coef[0] + coef[1] * log_f
+
+
+def fit_tyre_ratios(drives: list[Drive] | tuple[Drive, ...], start: tuple[float, float], *,
+                    noise_std: float | None = None) -> SpectralFit:
+    """Blind ``ms/kt`` and ``mu/kt`` that make the recovered road's spectrum a power law.
+
+    Parameters
+    ----------
+    drives : sequence of Drive
+        Both accelerometers and the speed each; fitted jointly (shared ratios, one power
+        law per drive).
+    start : (float, float)
+        Starting ``(a, b)``, s^2 (the start gain file's car).
+    noise_std : float, optional
+        Accelerometer noise, m/s^2 per sample, the same on both channels; estimated from
+        the sprung channel's high-frequency floor by default.
+
+    Raises
+    ------
+    CalibrationError
+        Too short, one sensor, no speed, or too smooth (the road's response is under the
+        accelerometer noise in most of the band).
+    """
+    drives = check_drives(drives, need_both=True, need_speed=True, need_road=False,
+                          min_duration=MIN_BLIND_DURATION_S)
+    a0, b0 = (float(v) for v in start)
+    parts = [_DriveSpectrum(drive, noise_std) for drive in drives]
+    masks, weights, logs = [], [], []
+    for part, drive in zip(parts, drives, strict=True):
+        mask = part.usable(a0, b0)
+        if mask.mean() < 0.5:
+            raise CalibrationError(
+                f"{drive.name}: too smooth: in {100 * (1 - mask.mean()):.0f} % of "
+                f"{part.band[0]:.3g}-{part.band[1]:.3g} Hz the road's response is below the "
+                f"accelerometer noise ({part.noise_std:.3g} m/s^2); a rougher or faster drive "
+                f"is needed")
+        masks.append(mask)
+        weights.append(np.sqrt(part.bins.counts[mask]))
+        logs.append(part.bins.centres[mask])
+
+    def residuals(theta: np.ndarray) -> np.ndarray:
+        a, b = a0 * math.exp(theta[0]), b0 * math.exp(theta[1])
+        out = []
+        for k, part in enumerate(parts):
+            log_psd = np.log(part.binned(a, b)[masks[k]])
+            c, w = theta[2 + 2 * k], theta[3 + 2 * k]
+            out.append(weights[k] * (log_psd - c + w * logs[k]))
+        return np.concatenate(out)
+
+    theta0 = [0.0, 0.0]
+    start_residuals = []
+    for k, part in enumerate(parts):
+        c, w, res = _power_law_fit(np.log(part.binned(a0, b0)[masks[k]]), logs[k], weights[k])
+        theta0 += [c, w]
+        start_residuals.append(res)
+    solution = scipy.optimize.least_squares(
+        residuals, np.array(theta0), x_scale=np.array([0.1, 0.1] + [1.0, 0.1] * len(parts)),
+        method="lm")
+    jac = solution.jac
+    dof = max(jac.shape[0] - jac.shape[1], 1)
+    variance = float(solution.fun @ solution.fun) / dof
+    cov = variance * np.linalg.pinv(jac.T @ jac)
+    a, b = a0 * math.exp(solution.x[0]), b0 * math.exp(solution.x[1])
+    to_db = 10.0 / math.log(10.0)
+    all_weights = np.concatenate(weights)
+    fitted = solution.fun / all_weights
+    spectra = []
+    for k, part in enumerate(parts):
+        f = np.exp(part.bins.centres)
+        c, w = solution.x[2 + 2 * k], solution.x[3 + 2 * k]
+        spectra.append((f, part.binned(a0, b0), part.binned(a, b), np.exp(c - w * np.log(f))))
+    return SpectralFit(
+        a=a, b=b, a_std=a * math.sqrt(cov[0, 0]), b_std=b * math.sqrt(cov[1, 1]),
+        waviness=tuple(float(solution.x[3 + 2 * k]) for k in range(len(parts))),
+        residual_db_start=to_db * float(np.sqrt(np.mean(np.concatenate(start_residuals) ** 2))),
+        residual_db=to_db * float(np.sqrt(np.mean(fitted ** 2))),
+        noise_std=tuple(part.noise_std for part in parts),
+        bands=tuple(part.band for part in parts), spectra=tuple(spectra))
+
+
+@dataclass(frozen=True)
+class SuspensionFit:
+    """Result of :func:`fit_suspension_ratios`: ``ks/ms`` (s^-2) and ``cs/ms`` (s^-1) with
+    one-sigma uncertainties, and the share of the body acceleration they explain."""
+
+    ks_per_ms: float
+    cs_per_ms: float
+    ks_per_ms_std: float
+    cs_per_ms_std: float
+    explained: float
+
+
+def _integrals(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """First and second integrals of ``x`` (trapezoid; the constants do not matter: the
+    records are end-matched afterwards)."""
+    dt = 1.0 / fs
+    first = scipy.integrate.cumulative_trapezoid(x, dx=dt, initial=0.0)
+    second = scipy.integrate.cumulative_trapezoid(first, dx=dt, initial=0.0)
+    # Trapezoid integrals run ahead of the exact ones by (dt^2/12) x' and (dt^2/6) x to
+    # leading order; remove that so the fit is exact to O(dt^4).
+    return first - dt * dt / 12.0 * np.gradient(x, dt), second - dt * dt / 6.0 * x
+
+
+def fit_suspension_ratios(drives: list[Drive] | tuple[Drive, ...]) -> SuspensionFit:
+    """``ks/ms`` and ``cs/ms`` from the two accelerometers, whatever the road.
+
+    Raises
+    ------
+    CalibrationError
+        Too short, or one sensor where two are needed.
+    """
+    drives = check_drives(drives, need_both=True, need_speed=False, need_road=False,
+                          min_duration=MIN_BLIND_DURATION_S)
+    rows, targets = [], []
+    for drive in drives:
+        sprung, unsprung = drive.accelerations
+        rate, deflection = _integrals(unsprung - sprung, drive.fs)
+        band = (SUSPENSION_BAND_HZ[0], min(SUSPENSION_BAND_HZ[1], 0.4 * drive.fs))
+        spectra = BandSpectra.of(np.stack([sprung, deflection, rate]), drive.fs, band)
+        s, d, v = spectra.spectra
+        rows.append(np.stack([d, v], axis=1))
+        targets.append(s)
+    design = np.concatenate(rows)
+    target = np.concatenate(targets)
+    real_design = np.concatenate([design.real, design.imag])
+    real_target = np.concatenate([target.real, target.imag])
+    coef, *_ = np.linalg.lstsq(real_design, real_target, rcond=None)
+    residual = real_target - real_design @ coef
+    dof = max(real_design.shape[0] - 2, 1)
+    cov = float(residual @ residual) / dof * np.linalg.inv(real_design.T @ real_design)
+    explained = 1.0 - float(residual @ residual) / float(real_target @ real_target)
+    if not (coef[0] > 0 and coef[1] > 0):
+        raise CalibrationError(f"the suspension fit gave ks/ms = {coef[0]:.4g}, cs/ms = "
+                               f"{coef[1]:.4g}: not a spring and damper (are the channels "
+                               f"swapped?)")
+    return SuspensionFit(float(coef[0]), float(coef[1]), float(math.sqrt(cov[0, 0])),
+                         float(math.sqrt(cov[1, 1])), explained)
+
+
+def recovered_spectrum(drive: Drive, ratios: list[tuple[float, float]],
+                       noise_std: float | None = None
+                       ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Binned PSD (m^2/Hz, noise removed) of the tyre-force recovered road of ``drive`` for
+    each ``(a, b)`` in ``ratios``, at the bin frequencies (Hz) it returns first: the
+    spectrum check before and after a calibration."""
+    part = _DriveSpectrum(drive, noise_std)
+    return np.exp(part.bins.centres), [part.binned(a, b) for a, b in ratios]

@@ -1,0 +1,236 @@
+"""Calibrate a gain file's car from drives: reference or blind, for either structure.
+
+:func:`calibrate` takes a start gain file and drives and returns a :class:`Calibration`:
+the gain file whose car is the calibrated one (same sample rate, high-pass, filter and, for
+the observer, gains), its provenance saying how, from which data and with what
+uncertainty, and the numbers for a summary.
+
+The accelerations show the car only through ratios (a car with every parameter scaled by
+one factor moves the same), so the calibrated car keeps the start file's sprung mass and
+sets the other parameters from the ratios:
+
+* tyre-force: ``kt = ms / a``, ``mu = b kt``; ``ks``, ``cs`` from the blind suspension fit
+  when both accelerometers are there (they do not enter the recovery);
+* observer: ``ks/ms``, ``cs/ms`` (suspension fit) and ``kt/ms = 1/a``, ``mu/ms = b/a``
+  (tyre ratios) blind, or all four by an optimiser plug-in against surveyed profiles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from road_env.calibration.blind import (
+    SpectralFit,
+    SuspensionFit,
+    fit_suspension_ratios,
+    fit_tyre_ratios,
+)
+from road_env.calibration.drives import CalibrationError, Drive
+from road_env.calibration.reference import (
+    RATIO_NAMES,
+    car_from_ratios,
+    reference_observer_ratios,
+    reference_tyre_ratios,
+)
+from road_env.gainfile import GainFile, Provenance
+from road_env.tyre_force import DEFAULT_LEAK, TyreForceRecovery
+from road_env.vehicle import QuarterCar
+
+__all__ = ["Calibration", "calibrate"]
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What :func:`calibrate` found.
+
+    Attributes
+    ----------
+    gain_file : GainFile
+        The calibrated gain file.
+    method : {"tyre-force", "observer"}
+        Its recovery structure.
+    kind : {"blind", "reference"}
+        How the car was identified.
+    parameters : dict
+        Name to ``(value, one-sigma)``, the identified ratios.
+    spectrum : SpectralFit or None
+        The blind spectral fit (the spectrum check and the spectra to plot).
+    suspension : SuspensionFit or None
+        The blind suspension fit.
+    notes : str
+        The provenance text.
+    """
+
+    gain_file: GainFile
+    method: str
+    kind: str
+    parameters: dict[str, tuple[float, float]]
+    spectrum: SpectralFit | None = None
+    suspension: SuspensionFit | None = None
+    notes: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def summary(self) -> list[str]:
+        """Lines for people: each parameter with its uncertainty, the checks."""
+        lines = [f"calibrated {self.method} car ({self.kind}):"]
+        for name, (value, std) in self.parameters.items():
+            rel = f" ({100 * std / value:.2g} %)" if value and math.isfinite(std) else ""
+            lines.append(f"  {name:7s} = {value:.6g} +- {std:.2g}{rel}")
+        if self.spectrum is not None:
+            waviness = ", ".join(f"{w:.2f}" for w in self.spectrum.waviness)
+            lines.append(f"  spectrum check: recovered road vs power law, RMS "
+                         f"{self.spectrum.residual_db_start:.2f} dB with the start car, "
+                         f"{self.spectrum.residual_db:.2f} dB calibrated; waviness {waviness}")
+        for key, value in self.extra.items():
+            lines.append(f"  {key}: {value}")
+        car = self.gain_file.car
+        lines.append(f"  car: ms {car.ms:.6g} kg, mu {car.mu:.6g} kg, ks {car.ks:.6g} N/m, "
+                     f"cs {car.cs:.6g} N s/m, kt {car.kt:.6g} N/m (ms kept from the start file)")
+        return lines
+
+
+def _describe(drives: tuple[Drive, ...]) -> str:
+    parts = []
+    for drive in drives:
+        speed = "no speed" if drive.speed is None else f"{drive.speed:.4g} m/s"
+        parts.append(f"{drive.name} ({drive.duration:.4g} s at {drive.fs:g} Hz, {speed})")
+    return "; ".join(parts)
+
+
+def _parameter_text(parameters: dict[str, tuple[float, float]]) -> str:
+    return ", ".join(f"{name} = {value:.6g} +- {std:.2g}"
+                     for name, (value, std) in parameters.items())
+
+
+def _physical_b(b: float, fs: float) -> float:
+    """``mu/kt`` of the car from the recovery's ``b``: the first-order-hold double
+    integration runs ahead of the exact one by ``dt^2/12 zu''``, which the recovery's ``b``
+    absorbs (:mod:`road_env.calibration.blind`)."""
+    return b + 1.0 / (12.0 * fs * fs)
+
+
+def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
+              method: str | None = None, reference: bool | None = None,
+              optimiser: str = "cmaes", budget: int = 300, seed: int = 1,
+              noise_std: float | None = None) -> Calibration:
+    """Calibrate ``start``'s car from ``drives``.
+
+    Parameters
+    ----------
+    start : GainFile
+        The start: sample rate, high-pass, filter, (observer) gains and the car the search
+        starts from.
+    drives : sequence of Drive
+        At ``start``'s sample rate.
+    method : {"tyre-force", "observer"}, optional
+        Structure of the result; ``start``'s by default.
+    reference : bool, optional
+        Use the drives' surveyed profiles; by default when every drive has one.
+    optimiser, budget, seed
+        The plug-in, evaluations and seed of the observer's reference calibration.
+    noise_std : float, optional
+        Accelerometer noise, m/s^2; estimated from the data by default.
+
+    Raises
+    ------
+    CalibrationError
+        Data that cannot support the calibration (the message names the problem).
+    """
+    drives = tuple(drives)
+    method = start.method if method is None else method
+    if method not in ("tyre-force", "observer"):
+        raise ValueError(f"method must be 'tyre-force' or 'observer', got {method!r}")
+    if not drives:
+        raise CalibrationError("no drives to calibrate from")
+    for drive in drives:
+        if not math.isclose(drive.fs, start.sample_rate_hz, rel_tol=1e-6):
+            raise CalibrationError(f"{drive.name}: sampled at {drive.fs:g} Hz, the start gain "
+                                   f"file runs at {start.sample_rate_hz:g} Hz")
+    if reference is None:
+        reference = all(drive.road is not None for drive in drives)
+    kind = "reference" if reference else "blind"
+    fs = start.sample_rate_hz
+    car0 = start.car
+    start_ratios = (car0.ms / car0.kt, car0.mu / car0.kt)
+    spectrum = suspension = None
+    extra: dict = {}
+    have_both = all(drive.sensors == "both" for drive in drives)
+
+    if method == "tyre-force":
+        if reference:
+            fit = reference_tyre_ratios(drives, start.highpass, noise_std=noise_std)
+            a, b, a_std, b_std = fit.a, fit.b, fit.a_std, fit.b_std
+            extra["reference residual"] = f"{fit.residual_rms:.3g} m RMS after the band-pass"
+            extra["tyre lift-off dropped"] = f"{100 * fit.lift_off_share:.2f} % of samples"
+        else:
+            spectrum = fit_tyre_ratios(drives, start_ratios, noise_std=noise_std)
+            a, b, a_std, b_std = spectrum.a, spectrum.b, spectrum.a_std, spectrum.b_std
+        suspension = fit_suspension_ratios(drives)
+        kt = car0.ms / a
+        car = QuarterCar(ms=car0.ms, mu=_physical_b(b, fs) * kt,
+                         ks=suspension.ks_per_ms * car0.ms, cs=suspension.cs_per_ms * car0.ms,
+                         kt=kt)
+        leak = start.tyre_force.leak if start.method == "tyre-force" else DEFAULT_LEAK
+        parameters = {"ms/kt": (a, a_std), "mu/kt": (b, b_std),
+                      "ks/ms": (suspension.ks_per_ms, suspension.ks_per_ms_std),
+                      "cs/ms": (suspension.cs_per_ms, suspension.cs_per_ms_std)}
+        gain_file = GainFile.create_tyre_force(
+            car, fs, TyreForceRecovery((a, b), leak), highpass=start.highpass,
+            mode=start.filter.mode, latency_samples=start.filter.latency_samples)
+    else:
+        if start.method != "observer":
+            raise CalibrationError("an observer needs gains (G, H): the start file is a "
+                                   f"{start.method} file; start from an observer gain file")
+        if reference:
+            fit = reference_observer_ratios(drives, car0, start.sensors, start.G, start.H,
+                                            highpass=start.highpass, optimiser=optimiser,
+                                            budget=budget, seed=seed)
+            ratios, stds = fit.ratios, fit.ratios_std
+            extra["reference penalty"] = (f"{fit.penalty_start:.4g} with the start car, "
+                                          f"{fit.penalty:.4g} calibrated ({fit.optimiser}, "
+                                          f"{fit.evaluations} evaluations)")
+        else:
+            if not have_both:
+                raise CalibrationError(
+                    f"{drives[0].name}: one sensor where two are needed: a blind calibration "
+                    f"of the observer's car measures the tyre force and the suspension from "
+                    f"both accelerometers (the output file may still use "
+                    f"{start.sensors!r})")
+            spectrum = fit_tyre_ratios(drives, start_ratios, noise_std=noise_std)
+            suspension = fit_suspension_ratios(drives)
+            a, b = spectrum.a, _physical_b(spectrum.b, fs)
+            ratios = np.array([suspension.ks_per_ms, suspension.cs_per_ms, 1.0 / a, b / a])
+            rel_a, rel_b = spectrum.a_std / spectrum.a, spectrum.b_std / spectrum.b
+            stds = np.array([suspension.ks_per_ms_std, suspension.cs_per_ms_std,
+                             ratios[2] * rel_a, ratios[3] * math.hypot(rel_a, rel_b)])
+        car = car_from_ratios(ratios, car0.ms)
+        parameters = {name: (float(v), float(s))
+                      for name, v, s in zip(RATIO_NAMES, ratios, stds, strict=True)}
+        try:
+            gain_file = GainFile.create(
+                car, start.sensors, start.G, start.H, fs, highpass=start.highpass,
+                mode=start.filter.mode, latency_samples=start.filter.latency_samples,
+                policy=start.policy)
+        except ValueError as error:
+            raise CalibrationError(f"the start gains are unstable on the calibrated car "
+                                   f"({error}); tune gains for it") from None
+
+    how = {"blind": "blind (ISO 8608 power-law prior on the recovered road's spectrum; "
+                    "suspension from the two accelerometers)",
+           "reference": "reference (surveyed profiles)"}[kind]
+    notes = (f"calibrated {method} car, {how}, from {_describe(drives)}; start car "
+             f"{car0.as_dict()} (start file sha256 {start.fingerprint()[:12]}); "
+             f"{_parameter_text(parameters)}")
+    if spectrum is not None:
+        notes += (f"; spectrum check {spectrum.residual_db_start:.2f} dB -> "
+                  f"{spectrum.residual_db:.2f} dB RMS from a power law")
+    provenance = Provenance(optimiser=f"road_env.calibration {kind} {method}"
+                            + (f" ({optimiser})" if reference and method == "observer" else ""),
+                            notes=notes)
+    gain_file = replace(gain_file, provenance=provenance)
+    return Calibration(gain_file=gain_file, method=method, kind=kind, parameters=parameters,
+                       spectrum=spectrum, suspension=suspension, notes=notes, extra=extra)
+

@@ -1,0 +1,314 @@
+"""Reference calibration: the car from drives with a surveyed road profile.
+
+Tyre ratios (:func:`reference_tyre_ratios`): the tyre force gives, while the tyre is on the
+road, ``hp(zr - zu) = a hp(zs'') + b hp(zu'')`` with ``zu`` double-integrated as the
+recovery does and ``hp`` the comparison's zero-phase high-pass (which removes the
+integration constants): linear least squares, exact on noise-free linear data. Samples
+where the fitted tyre force says the tyre left the road are dropped and the fit repeated.
+
+Observer car (:func:`reference_observer_ratios`): the observer's dynamics depend on the car
+only through ``ks/ms``, ``cs/ms``, ``kt/ms`` and ``mu/ms``, and its recovered road is not
+linear in them, so they are searched by an optimiser plug-in
+(:mod:`optimizers.registry`) minimising the relative squared error of the high-passed
+recovered road against the surveyed one, the observer's gains held at the start file's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from road_env.calibration.blind import wheel_travel
+from road_env.calibration.drives import MIN_REFERENCE_DURATION_S, Drive, check_drives
+from road_env.calibration.spectra import accelerometer_noise_std
+from road_env.filters import HighPass
+from road_env.gains import _check_range, _LogBox
+from road_env.observer import RecoveryObserver
+from road_env.plants.base import GRAVITY
+from road_env.statespace import quarter_car_model, sensor_names
+from road_env.vehicle import QuarterCar
+
+__all__ = ["CarRatioBounds", "ObserverReferenceFit", "ReferenceFit", "car_from_ratios",
+           "car_ratios", "reference_observer_ratios", "reference_tyre_ratios"]
+
+#: Seconds dropped at each end of a drive: the zero-phase high-pass settles there.
+EDGE_S = 2.0
+#: Upper edge of the reference fit's band, Hz: past the wheel hop, below most noise.
+LOWPASS_HZ = 25.0
+#: Names of the observer's car ratios, in vector order.
+RATIO_NAMES = ("ks/ms", "cs/ms", "kt/ms", "mu/ms")
+
+
+def car_ratios(car: QuarterCar) -> np.ndarray:
+    """``[ks/ms, cs/ms, kt/ms, mu/ms]``: all the observer's dynamics depend on."""
+    return np.array([car.ks / car.ms, car.cs / car.ms, car.kt / car.ms, car.mu / car.ms])
+
+
+def car_from_ratios(ratios: np.ndarray, ms: float) -> QuarterCar:
+    """The car of these ratios with sprung mass ``ms`` (the scale no acceleration shows)."""
+    ks, cs, kt, mu = (float(r) * ms for r in ratios)
+    return QuarterCar(ms=float(ms), mu=mu, ks=ks, cs=cs, kt=kt)
+
+
+@dataclass(frozen=True)
+class ReferenceFit:
+    """``(a, b)`` of :func:`reference_tyre_ratios` with one-sigma uncertainties, the RMS
+    residual (m) and the share of samples dropped as tyre lift-off."""
+
+    a: float
+    b: float
+    a_std: float
+    b_std: float
+    residual_rms: float
+    lift_off_share: float
+
+
+def _band_filter(highpass: HighPass, fs: float) -> tuple[np.ndarray, float, float]:
+    """The fit's zero-phase band (the high-pass, then a low-pass at :data:`LOWPASS_HZ`) as
+    second-order sections, with the white-noise power it passes per unit variance
+    (``mean |H|^2``) and the same weighted by ``1/w^2`` (the double integral's share)."""
+    low = scipy.signal.butter(4, min(LOWPASS_HZ, 0.4 * fs), fs=fs, output="sos")
+    sos = np.concatenate([highpass.sos(fs), low])
+    freqs = np.fft.rfftfreq(1 << 16, 1.0 / fs)[1:]
+    _, response = scipy.signal.sosfreqz(sos, worN=freqs, fs=fs)
+    power = np.abs(response) ** 4  # forward and backward
+    # mean over the whole two-sided grid (DC excluded: the high-pass removes it)
+    return sos, float(np.mean(power)), float(np.mean(power / (2 * np.pi * freqs) ** 2))
+
+
+def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
+                          highpass: HighPass | None = None, iterations: int = 3,
+                          noise_std: float | None = None) -> ReferenceFit:
+    """``ms/kt`` and ``mu/kt`` by least squares against surveyed profiles.
+
+    The three signals are band-passed alike (the comparison's high-pass, a low-pass at
+    :data:`LOWPASS_HZ`), which keeps the tyre-force identity exact and most of the
+    accelerometer noise out. The noise that remains would bias the ratios towards zero
+    (errors in the regressors); its expected share of the normal equations is removed
+    (the noise level estimated as :func:`road_env.calibration.spectra.accelerometer_noise_std`
+    does, or ``noise_std``).
+
+    Raises
+    ------
+    CalibrationError
+        Too short, one sensor where two are needed, or no profile.
+    """
+    drives = check_drives(drives, need_both=True, need_speed=False, need_road=True,
+                          min_duration=MIN_REFERENCE_DURATION_S)
+    highpass = HighPass() if highpass is None else highpass
+    fs = drives[0].fs
+    sos, noise_share, integral_share = _band_filter(highpass, fs)
+    targets, regressors, loads, noise_bias = [], [], [], np.zeros((2, 2))
+    cross_bias = np.zeros(2)
+    for drive in drives:
+        sprung, unsprung = drive.accelerations
+        edge = min(round(EDGE_S * drive.fs), drive.n_samples // 4)
+        window = slice(edge, drive.n_samples - edge)
+        raw = np.stack([drive.road - wheel_travel(unsprung, drive.fs), sprung, unsprung])
+        rows = scipy.signal.sosfiltfilt(sos, raw, axis=-1, padtype=None)[:, window]
+        targets.append(rows[0])
+        regressors.append(rows[1:].T)
+        loads.append(raw[1:, window].T)
+        sigma = accelerometer_noise_std(sprung, drive.fs) if noise_std is None else noise_std
+        n = window.stop - window.start
+        noise_bias += n * sigma ** 2 * noise_share * np.eye(2)
+        # y holds -I2(noise of zu''), the b column that noise: they correlate.
+        cross_bias[1] += n * sigma ** 2 * integral_share
+    y, x, raw = np.concatenate(targets), np.concatenate(regressors), np.concatenate(loads)
+    keep = np.ones(y.shape, dtype=bool)
+    for _ in range(iterations):
+        share = keep.mean()
+        coef = np.linalg.solve(x[keep].T @ x[keep] - share * noise_bias,
+                               x[keep].T @ y[keep] - share * cross_bias)
+        # kt (zr - zu) = ms zs'' + mu zu'' below -(ms + mu) g: the tyre is off the road.
+        airborne = raw @ coef < -(coef[0] + coef[1]) * GRAVITY
+        # The band-pass spreads a lift-off over its neighbours: drop 20 ms either side.
+        spread = np.convolve(airborne, np.ones(2 * round(0.02 * fs) + 1), mode="same") > 0
+        if np.array_equal(~spread, keep):
+            break
+        keep = ~spread
+    residual = y[keep] - x[keep] @ coef
+    dof = max(int(keep.sum()) - 2, 1)
+    # Band-passed samples are correlated: count the independent ones (2 per Hz of band).
+    independent = max(2.0 * (min(LOWPASS_HZ, 0.4 * fs) - highpass.cutoff_hz) / fs, 1e-3)
+    cov = float(residual @ residual) / dof / independent * np.linalg.inv(x[keep].T @ x[keep])
+    return ReferenceFit(float(coef[0]), float(coef[1]), float(math.sqrt(cov[0, 0])),
+                        float(math.sqrt(cov[1, 1])),
+                        float(np.sqrt(np.mean(residual ** 2))), float(1.0 - keep.mean()))
+
+
+@dataclass(frozen=True)
+class CarRatioBounds(_LogBox):
+    """Log-scaled box of the observer's car ratios ``[ks/ms, cs/ms, kt/ms, mu/ms]``, for the
+    optimiser plug-ins (which search ``[-1, 1]^4``)."""
+
+    lows: tuple[float, ...]
+    highs: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.lows) != 4 or len(self.highs) != 4:
+            raise ValueError("CarRatioBounds needs four lows and four highs")
+        for name, low, high in zip(RATIO_NAMES, self.lows, self.highs, strict=True):
+            _check_range("CarRatioBounds", name, (low, high))
+
+    @classmethod
+    def around(cls, car: QuarterCar, span: float = 2.0) -> CarRatioBounds:
+        """From ``ratio / span`` to ``ratio * span`` about ``car``'s ratios."""
+        ratios = car_ratios(car)
+        return cls(tuple((ratios / span).tolist()), tuple((ratios * span).tolist()))
+
+    @property
+    def dimension(self) -> int:
+        return 4
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return RATIO_NAMES
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.array(self.lows)
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array(self.highs)
+
+    def _what(self) -> str:
+        return "ks/ms, cs/ms, kt/ms, mu/ms"
+
+
+class ObserverRatioObjective:
+    """Batched objective of the observer reference: ratios ``(P, 4)`` -> mean over drives of
+    the relative squared error of the high-passed recovered road, ``(P,)``.
+
+    An unstable observer scores ``inf`` (the optimisers treat it as the worst point).
+    """
+
+    def __init__(self, drives: tuple[Drive, ...], start_car: QuarterCar, sensors: str,
+                 G: float, H: np.ndarray, highpass: HighPass) -> None:
+        self.drives, self.start_car, self.sensors = drives, start_car, sensors
+        self.G, self.H, self.highpass = float(G), np.asarray(H, dtype=float), highpass
+        self.measured, self.truth, self.windows = [], [], []
+        for drive in drives:
+            channels = [drive.channel(name) for name in sensor_names(sensors)]
+            edge = min(round(EDGE_S * drive.fs), drive.n_samples // 4)
+            window = slice(edge, drive.n_samples - edge)
+            self.measured.append(np.stack(channels))
+            self.truth.append(highpass.zero_phase(drive.road, drive.fs)[window])
+            self.windows.append(window)
+
+    def one(self, ratios: np.ndarray) -> float:
+        car = car_from_ratios(ratios, self.start_car.ms)
+        observer = RecoveryObserver(quarter_car_model(car, self.sensors), self.G, self.H)
+        if not observer.is_stable:
+            return math.inf
+        total = 0.0
+        for drive, measured, truth, window in zip(self.drives, self.measured, self.truth,
+                                                  self.windows, strict=True):
+            recovered = self.highpass.zero_phase(observer.recover(measured, drive.fs),
+                                                 drive.fs)[window]
+            error = recovered - truth
+            total += float(error @ error) / float(truth @ truth)
+        return total / len(self.drives)
+
+    def __call__(self, ratios: np.ndarray) -> np.ndarray:
+        return np.array([self.one(row) for row in np.atleast_2d(ratios)])
+
+
+@dataclass(frozen=True)
+class ObserverReferenceFit:
+    """Result of :func:`reference_observer_ratios`.
+
+    Attributes
+    ----------
+    ratios, ratios_std : numpy.ndarray
+        ``[ks/ms, cs/ms, kt/ms, mu/ms]`` and one-sigma uncertainties (from the curvature of
+        the objective at the optimum, by finite differences, scaled as a least-squares
+        problem's).
+    penalty_start, penalty : float
+        Relative squared error with the start car and with the calibrated one.
+    optimiser : str
+        The plug-in used; ``evaluations`` its budget spent.
+    """
+
+    ratios: np.ndarray
+    ratios_std: np.ndarray
+    penalty_start: float
+    penalty: float
+    optimiser: str
+    evaluations: int
+
+
+def _curvature_std(objective: ObserverRatioObjective, ratios: np.ndarray, n_samples: int,
+                   step: float = 0.02) -> np.ndarray:
+    """One-sigma of each ratio from the Hessian of the objective in log ratios.
+
+    The objective is a mean squared error ``J``; for a least-squares problem with ``N``
+    samples, ``cov ~ 2 J / N * inv(Hessian of J)``.
+    """
+    log0 = np.log(ratios)
+    d = log0.size
+    f0 = objective.one(ratios)
+    hessian = np.empty((d, d))
+    for i in range(d):
+        for j in range(i, d):
+            values = []
+            for si, sj in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+                x = log0.copy()
+                x[i] += si * step
+                x[j] += sj * step
+                values.append(objective.one(np.exp(x)))
+            hessian[i, j] = hessian[j, i] = (values[0] - values[1] - values[2] + values[3]) \
+                / (4 * step * step)
+    try:
+        cov = 2.0 * f0 / n_samples * np.linalg.inv(hessian)
+    except np.linalg.LinAlgError:
+        return np.full(d, math.inf)
+    return ratios * np.sqrt(np.abs(np.diag(cov)))
+
+
+def reference_observer_ratios(drives: list[Drive] | tuple[Drive, ...], start_car: QuarterCar,
+                              sensors: str, G: float, H: np.ndarray, *,
+                              highpass: HighPass | None = None, optimiser: str = "cmaes",
+                              budget: int = 400, seed: int = 1, span: float = 2.0
+                              ) -> ObserverReferenceFit:
+    """The observer's car ratios that best recover surveyed profiles, by an optimiser plug-in.
+
+    Parameters
+    ----------
+    drives : sequence of Drive
+        With profiles; the channels of ``sensors``.
+    start_car, sensors, G, H
+        The start gain file's observer (its gains are kept).
+    optimiser : str
+        A name of :data:`optimizers.registry.registry` (``"cmaes"``, ``"nelder-mead"``, ...).
+    budget : int
+        Objective evaluations.
+    span : float
+        Ratios searched from ``start / span`` to ``start * span``.
+
+    Raises
+    ------
+    CalibrationError
+        Too short, or no profile.
+    """
+    from optimizers.base import Problem  # the plug-ins live beside road_env, not in it
+    from optimizers.registry import registry
+
+    drives = check_drives(drives, need_both=False, need_speed=False, need_road=True,
+                          min_duration=MIN_REFERENCE_DURATION_S)
+    highpass = HighPass() if highpass is None else highpass
+    objective = ObserverRatioObjective(drives, start_car, sensors, G, H, highpass)
+    bounds = CarRatioBounds.around(start_car, span)
+    problem = Problem(bounds, objective, name="observer car ratios")
+    result = registry.create(optimiser).optimize(problem, budget=budget, seed=seed)
+    best = np.asarray(result.gains, dtype=float)
+    start_ratios = car_ratios(start_car)
+    n_samples = sum(len(t) for t in objective.truth)
+    return ObserverReferenceFit(
+        ratios=best, ratios_std=_curvature_std(objective, best, n_samples),
+        penalty_start=objective.one(start_ratios), penalty=objective.one(best),
+        optimiser=optimiser, evaluations=problem.evaluations)
