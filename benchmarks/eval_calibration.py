@@ -2,7 +2,8 @@
 
 Two nonlinear cars (asymmetric damper, progressive spring, bump stop, tyre lift-off;
 ``road_env.plants.NonlinearQuarterCar``): one 8-10 % off the thesis car, one 25-55 % off.
-Each drives ISO C at 20 m/s, B at 12 m/s and D at 25 m/s for 30 s at 500 Hz, with
+Each drives ISO C at 20 m/s, B at 12 m/s and D at 25 m/s for 30 s at the start file's
+sample rate (500 Hz by default), with
 0.05 m/s^2 accelerometer noise. Calibrate on one drive (blind, or reference with its
 profile) from a start gain file on the thesis car, then run the streaming runtime
 (:class:`road_env.runtime.StreamingRecoverer`) with the calibrated file on the car's other
@@ -10,7 +11,8 @@ two drives. Scores per test drive: relative RMS error in 1-20 Hz (zero-phase ban
 both roads after the runtime's high-pass), correlation there, and the mean relative IRI
 error per 100 m; the table shows the mean over the 6 (calibration, test) pairs per car.
 
-Run:  python benchmarks/eval_calibration.py [--observer-reference] [--quick]
+Run:  PYTHONPATH=$PWD python benchmarks/eval_calibration.py [--start GAINS.json]
+          [--observer-reference]
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import scipy.signal
 import road_env
 from road_env.calibration import Drive, calibrate
 from road_env.filters import HighPass
-from road_env.gainfile import GainFile
+from road_env.gainfile import GainFile, read_gain_file
 from road_env.iri import iri
 from road_env.plants import NonlinearQuarterCar
 from road_env.runtime import StreamingRecoverer
@@ -76,21 +78,29 @@ def scores(recovered: np.ndarray, road: np.ndarray, speed: float) -> tuple[float
 
 
 def main() -> None:
+    global FS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--observer-reference", action="store_true",
                         help="also the observer's reference calibration (optimiser; slow)")
-    parser.add_argument("--budget", type=int, default=200)
+    parser.add_argument("--budget", type=int, default=200,
+                        help="evaluations of the observer's reference calibration")
+    parser.add_argument("--start", metavar="GAINS.json",
+                        help="start observer gain file (the judging's: the one "
+                             "`python -m optimizers.compare --sensors both --export` writes; "
+                             "default G = 1, H = [3, 30] on the thesis car)")
     args = parser.parse_args()
-    start_observer = GainFile.create(THESIS_CAR, "both", 1.0, [3.0, 30.0], FS)
+    start_observer = (read_gain_file(args.start) if args.start else
+                      GainFile.create(THESIS_CAR, "both", 1.0, [3.0, 30.0], FS))
+    FS = start_observer.sample_rate_hz  # the drives are sampled at the start file's rate
     start_tyre = GainFile.create_tyre_force(THESIS_CAR, FS)
     cases = [("tyre-force", "nominal", None), ("tyre-force", "blind", False),
              ("tyre-force", "reference", True), ("observer", "nominal", None),
              ("observer", "blind", False)]
     if args.observer_reference:
         cases.append(("observer", "reference", True))
-    print("| car | recovery | calibration | rel. RMS 1-20 Hz | correlation | IRI error "
-          "per 100 m | worst rel. RMS | calibrate s |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| car | recovery | calibration | rel. RMS 1-20 Hz mean / worst | correlation mean "
+          "/ worst | IRI error per 100 m mean / worst | calibrate s |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for car_name, car in CARS.items():
         sets = make_drives(car)
         for method, kind, reference in cases:
@@ -115,9 +125,10 @@ def main() -> None:
                     break
             r = np.array(results)
             spent = f"{np.mean(seconds):.2f}" if seconds else "-"
-            print(f"| {car_name} | {method} | {kind} | {r[:, 0].mean():.4f} | "
-                  f"{r[:, 1].mean():.5f} | {100 * r[:, 2].mean():.2f} % | {r[:, 0].max():.4f} "
-                  f"| {spent} |", flush=True)
+            print(f"| {car_name} | {method} | {kind} | {r[:, 0].mean():.4f} / "
+                  f"{r[:, 0].max():.4f} | {r[:, 1].mean():.5f} / {r[:, 1].min():.5f} | "
+                  f"{100 * r[:, 2].mean():.2f} / {100 * r[:, 2].max():.2f} % | {spent} |",
+                  flush=True)
 
 
 if __name__ == "__main__":
