@@ -57,8 +57,9 @@ class Problem:
 
     Parameters
     ----------
-    bounds : GainBounds
-        Physical bounds of ``[G, H...]`` and the log-scaled unit box.
+    bounds : GainBounds or TyreForceBounds
+        Physical bounds of ``[G, H...]`` (or the tyre-force ``[a, b, leak]``) and the
+        log-scaled unit box.
     objective : callable
         Physical gains ``(P, d)`` -> penalties ``(P,)``, deterministic (the same gains give
         the same penalty whatever the batch or the process).
