@@ -150,3 +150,13 @@ def test_observer_reference_calibration_by_an_optimiser_plugin():
     assert np.all(np.isfinite(fit.ratios_std)) and np.all(fit.ratios_std > 0)
     bounds = CarRatioBounds.around(THESIS_CAR)
     assert bounds.contains(fit.ratios)
+
+
+def test_short_reference_drive_keeps_the_start_suspension():
+    rs = one_drive(noise=0.0, fs=500.0, duration=9.0)
+    start = GainFile.create_tyre_force(THESIS_CAR, 500.0)
+    result = calibrate(start, [as_drive(rs, road=True)])
+    assert result.kind == "reference" and "ks/ms" not in result.parameters
+    assert (result.gain_file.car.ks, result.gain_file.car.cs) == (THESIS_CAR.ks, THESIS_CAR.cs)
+    assert "too short" in result.extra["suspension"]
+    assert result.gain_file.tyre_force.a == pytest.approx(CAR.ms / CAR.kt, rel=2e-3)

@@ -168,15 +168,19 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         else:
             spectrum = fit_tyre_ratios(drives, start_ratios, noise_std=noise_std)
             a, b, a_std, b_std = spectrum.a, spectrum.b, spectrum.a_std, spectrum.b_std
-        suspension = fit_suspension_ratios(drives)
+        parameters = {"ms/kt": (a, a_std), "mu/kt": (b, b_std)}
+        ks, cs = car0.ks, car0.cs
+        try:  # the suspension does not enter the recovery: the car records it if it can
+            suspension = fit_suspension_ratios(drives)
+        except CalibrationError as error:
+            extra["suspension"] = f"kept from the start file ({error})"
+        else:
+            ks, cs = suspension.ks_per_ms * car0.ms, suspension.cs_per_ms * car0.ms
+            parameters["ks/ms"] = (suspension.ks_per_ms, suspension.ks_per_ms_std)
+            parameters["cs/ms"] = (suspension.cs_per_ms, suspension.cs_per_ms_std)
         kt = car0.ms / a
-        car = QuarterCar(ms=car0.ms, mu=_physical_b(b, fs) * kt,
-                         ks=suspension.ks_per_ms * car0.ms, cs=suspension.cs_per_ms * car0.ms,
-                         kt=kt)
+        car = QuarterCar(ms=car0.ms, mu=_physical_b(b, fs) * kt, ks=ks, cs=cs, kt=kt)
         leak = start.tyre_force.leak if start.method == "tyre-force" else DEFAULT_LEAK
-        parameters = {"ms/kt": (a, a_std), "mu/kt": (b, b_std),
-                      "ks/ms": (suspension.ks_per_ms, suspension.ks_per_ms_std),
-                      "cs/ms": (suspension.cs_per_ms, suspension.cs_per_ms_std)}
         gain_file = GainFile.create_tyre_force(
             car, fs, TyreForceRecovery((a, b), leak), highpass=start.highpass,
             mode=start.filter.mode, latency_samples=start.filter.latency_samples)
