@@ -187,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.budget < 1:
         print(f"error: --budget must be at least 1, got {args.budget}", file=sys.stderr)
         return 2
+    failure: tuple[int, str] | None = None
+    # Errors are reported after the progress lines, as the last line on stderr.
     with Progress(3.0, label="calibrate", quiet=args.quiet) as progress:
         try:
             with progress.stage("read the start file and the drives", cost=0.5) as stage:
@@ -194,29 +196,23 @@ def main(argv: list[str] | None = None) -> int:
                 drives = _drives(args, start)
                 stage.done(f"read {len(drives)} drive(s), "
                            f"{sum(d.duration for d in drives):.4g} s")
-        except (OSError, ValueError) as error:
-            if isinstance(error, (BadData, CalibrationError)):
-                print(f"error: {error}", file=sys.stderr)
-                return 3
-            print(f"error: {error}", file=sys.stderr)
-            return 2
-        try:
             with progress.stage("calibrate", cost=2.0) as stage:
                 result = calibrate(start, drives, method=args.method,
                                    optimiser=args.optimiser, budget=args.budget,
                                    noise_std=args.noise)
                 stage.done(f"{result.kind} {result.method} calibration done")
-        except CalibrationError as error:
-            print(f"error: {error}", file=sys.stderr)
-            return 3
-        except ValueError as error:
-            print(f"error: {error}", file=sys.stderr)
-            return 2
-        with progress.stage("write", cost=0.5) as stage:
-            write_gain_file(args.output, result.gain_file)
-            if args.plot:
-                _plot(args.plot, result, drives, start)
-            stage.done(f"wrote {args.output}" + (f" and {args.plot}" if args.plot else ""))
+            with progress.stage("write", cost=0.5) as stage:
+                write_gain_file(args.output, result.gain_file)
+                if args.plot:
+                    _plot(args.plot, result, drives, start)
+                stage.done(f"wrote {args.output}" + (f" and {args.plot}" if args.plot else ""))
+        except (BadData, CalibrationError) as error:
+            failure = (3, str(error))
+        except (OSError, ValueError) as error:
+            failure = (2, str(error))
+    if failure is not None:
+        print(f"error: {failure[1]}", file=sys.stderr)
+        return failure[0]
     if not args.quiet:
         for line in result.summary():
             print(line, file=sys.stderr)
