@@ -17,7 +17,12 @@ nominal by up to 10 %, accelerometer noise 0.02 m/s^2 per sample):
     user gets from the linear model, tested on the car that is really there;
   - ``kalman-smoother`` (offline RTS) and ``kalman-filter`` (causal): the Kalman baseline
     (:mod:`road_env.kalman`), road class inferred from the acceleration level, noise level
-    the scenario's.
+    the scenario's;
+  - both accelerometers only: ``tyre-force`` (:class:`road_env.TyreForceRecovery`, the
+    nominal ratios, offline double integration), and the car calibrated blind from each
+    test drive itself (:func:`road_env.calibration.calibrate`: accelerations and speed,
+    never the road): ``tyre-force-calibrated`` and ``observer-calibrated`` (the tuned
+    gains on the calibrated car). A drive the calibration refuses keeps the nominal car.
 
 Scores, per test drive and then averaged (after 2 s of start-up, before the last 0.5 s,
 both roads through the same zero-phase 4th-order 0.5 Hz high-pass): relative RMS error,
@@ -41,6 +46,7 @@ import numpy as np
 import scipy.optimize
 
 import road_env
+from road_env.calibration import CalibrationError, Drive, calibrate
 from road_env.iri import iri
 from road_env.kalman import KalmanRoadEstimator, road_class_from_accelerations
 from road_env.plants import DEFAULT_HALF_CAR, LinearQuarterCar, NonlinearQuarterCar
@@ -52,7 +58,8 @@ FULL_SWEEPS = {"road_class": ["A", "B", "C", "D", "E"], "speed": [10.0, 20.0, 30
                "mismatch": [0.0, 0.10, 0.20], "noise": [0.005, 0.02, 0.05]}
 QUICK_SWEEPS = {"road_class": ["C", "E"], "speed": [20.0], "mismatch": [0.10],
                 "noise": [0.02]}
-ESTIMATORS = ("observer", "kalman-smoother", "kalman-filter")
+ESTIMATORS = ("observer", "kalman-smoother", "kalman-filter", "tyre-force",
+              "tyre-force-calibrated", "observer-calibrated")
 SENSOR_SETS = ("sprung", "both")
 TRANSIENT_S, TAIL_S = 2.0, 0.5
 
@@ -144,12 +151,36 @@ def evaluate(scenario: dict, plant_name: str, plant, gains: dict[str, np.ndarray
             filtered.append(kalman.filter(measured[i]))
         estimates["kalman-smoother"] = np.array(smoothed)
         estimates["kalman-filter"] = np.array(filtered)
+        if sensors == "both":
+            estimates.update(calibrated_estimates(measured, test.speeds, g, args.fs))
         for estimator, estimate in estimates.items():
             rows.append({**scenario, "plant": plant_name, "sensors": sensors,
                          "estimator": estimator,
                          "gains": np.round(g, 3).tolist() if estimator == "observer" else None,
                          **scores(estimate, test.road, args.fs, test.speeds)})
     return rows
+
+
+def calibrated_estimates(measured: np.ndarray, speeds: np.ndarray, gains: np.ndarray,
+                         fs: float) -> dict[str, np.ndarray]:
+    """Tyre-force (nominal, calibrated) and calibrated-observer roads, both accelerometers;
+    each drive calibrated blind from itself."""
+    start = road_env.GainFile.create(CAR, "both", gains[0], gains[1:], fs)
+    nominal = (CAR.ms / CAR.kt, CAR.mu / CAR.kt)
+    out: dict[str, list] = {"tyre-force": [], "tyre-force-calibrated": [],
+                            "observer-calibrated": []}
+    for accel, speed in zip(measured, speeds, strict=True):
+        try:
+            result = calibrate(start, [Drive(accel, fs, "both", float(speed))])
+            ratios, car = (result.spectrum.a, result.spectrum.b), result.gain_file.car
+        except CalibrationError:
+            ratios, car = nominal, CAR
+        for name, pair in (("tyre-force", nominal), ("tyre-force-calibrated", ratios)):
+            out[name].append(road_env.TyreForceRecovery(pair, leak=0.0).recover(accel, fs))
+        model = road_env.quarter_car_model(car, "both")
+        out["observer-calibrated"].append(
+            road_env.RecoveryObserver(model, float(gains[0]), gains[1:]).recover(accel, fs))
+    return {name: np.array(roads) for name, roads in out.items()}
 
 
 def markdown(rows: list[dict], args: argparse.Namespace, seconds: float) -> str:
@@ -165,6 +196,8 @@ def markdown(rows: list[dict], args: argparse.Namespace, seconds: float) -> str:
             dict.fromkeys(r["plant"] for r in rows), SENSOR_SETS, ESTIMATORS):
         cell = [r for r in rows if (r["plant"], r["sensors"], r["estimator"])
                 == (plant, sensors, estimator)]
+        if not cell:  # the tyre-force rows need both accelerometers
+            continue
         lines.append(f"| {plant} | {sensors} | {estimator} | "
                      f"{np.mean([r['rel_rms'] for r in cell]):.3f} | "
                      f"{np.mean([r['corr'] for r in cell]):.3f} | "
@@ -189,7 +222,8 @@ def plot(rows: list[dict], sweeps: dict[str, list], out: Path) -> list[Path]:
 
     written = []
     plant_names = list(dict.fromkeys(r["plant"] for r in rows))
-    colours = dict(zip(ESTIMATORS, ("tab:blue", "tab:orange", "tab:green"), strict=True))
+    colours = dict(zip(ESTIMATORS, ("tab:blue", "tab:orange", "tab:green", "tab:red",
+                                    "tab:purple", "tab:brown"), strict=True))
     styles = {"sprung": "--", "both": "-"}
     for metric, label in (("rel_rms", "relative RMS error"), ("corr", "correlation"),
                           ("iri_err", "relative IRI error")):
@@ -207,6 +241,8 @@ def plot(rows: list[dict], sweeps: dict[str, list], out: Path) -> list[Path]:
                                  and r["sensors"] == sensors and r["estimator"] == estimator
                                  and all(r[k] == v for k, v in scenario.items())]
                         ys.append(match[0] if match else np.nan)
+                    if np.all(np.isnan(ys)):  # an estimator this sensor set lacks
+                        continue
                     ax.plot(range(len(values)), ys, styles[sensors], marker="o",
                             color=colours[estimator], label=f"{estimator}, {sensors}")
                 ax.set_xticks(range(len(values)), [str(v) for v in values])
@@ -231,7 +267,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1, help="test-drive seed (default 1)")
     args = parser.parse_args()
     if args.quick:
-        sweeps, args.fs, args.duration = QUICK_SWEEPS, 200.0, 8.0
+        # 12 s: the blind calibration needs 10 s of driving.
+        sweeps, args.fs, args.duration = QUICK_SWEEPS, 200.0, 12.0
         args.test_roads, args.train_roads, args.maxfev, rtol = 2, 2, 40, 1e-5
     else:
         sweeps, args.fs, args.duration = FULL_SWEEPS, 250.0, 20.0
