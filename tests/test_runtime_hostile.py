@@ -153,6 +153,21 @@ def test_hold_fills_a_gap_then_follows_the_input_clock(tmp_path, capsys, stream,
     assert "line 405: time jumps 1.005 s" in err and "4 samples in a row" in err
 
 
+def test_gap_fill_times_read_as_the_logger_writes_them(tmp_path, stream, gains):
+    # A logger writes i / FS in decimals; the filled samples' times must be the same
+    # numbers the gapless log carries (not t_last + k dt with its last-digit drift).
+    accel, _ = stream
+    times = np.array([float(f"{i / FS:.3f}") for i in range(N)])
+    status, whole = run(tmp_path, HEADER + "".join(lines_of(accel, times)), "--gains",
+                        str(gains), "--quiet")
+    assert status == 0
+    kept = np.r_[0:300, 500:N]
+    status, filled = run(tmp_path, HEADER + "".join(lines_of(accel[kept], times[kept])),
+                         "--gains", str(gains), "--on-bad", "hold", "--quiet")
+    assert status == 0
+    np.testing.assert_array_equal(rows_of(filled)[:, 0], rows_of(whole)[:, 0])
+
+
 def test_hold_refuses_another_sample_rate(tmp_path, capsys, stream, gains):
     accel, times = stream
     for factor, line in ((2.0, 6), (0.5, 9)):  # at half steps, every other line repeats
@@ -292,3 +307,27 @@ def test_speed_is_ignored_without_a_policy(stream, gains):
     rows = [recoverer.push(accel[:10], times[:10], speed=np.full(10, -1.0)),
             recoverer.push(accel[10:], times[10:], speed=[1.0, 2.0]), recoverer.finish()]
     np.testing.assert_array_equal(np.vstack(rows), reference(gains, accel, times))
+
+
+def test_an_endless_first_line_is_no_header(capsys, gains):
+    if not os.path.exists("/dev/zero"):
+        pytest.skip("no /dev/zero")
+    assert main(["--gains", str(gains), "--input", "/dev/zero"]) == 2
+    assert "line 1: no header line within the first 1,048,576 characters" in (
+        capsys.readouterr().err)
+
+
+def test_version_1_state_files_still_resume(stream, gains):
+    accel, times = stream
+    gain_file = read_gain_file(gains)
+    first = StreamingRecoverer(gain_file)
+    rows = [first.push(accel[:300], times[:300])]
+    state = first.state_dict()
+    for name in ("max_accel", "max_gap_s", "repairs", "clock_run"):
+        del state[name]
+    state["version"] = 1
+    second = StreamingRecoverer.from_state(gain_file, state)
+    assert second.max_accel == 1000.0 and second.repairs["held_values"] == 0
+    rows += [second.push(accel[300:], times[300:]), second.finish()]
+    np.testing.assert_allclose(np.vstack(rows), reference(gains, accel, times), rtol=0,
+                               atol=1e-12)

@@ -56,11 +56,32 @@ MAX_SPEED = 400.0
 MAX_TIME = 1e10
 #: Default longest gap (s) that hold mode fills.
 DEFAULT_MAX_GAP_S = 10.0
+#: Most samples one gap fill inserts (memory stays bounded at any sample rate).
+MAX_FILL_SAMPLES = 1 << 20
 #: Consecutive samples with a repaired time after which hold mode refuses the clock.
 CLOCK_RUN = 4
 #: Kinds of repair in hold mode, as counted in :attr:`StreamingRecoverer.repairs`.
 REPAIR_KINDS = ("held_values", "replaced_times", "dropped_duplicates", "filled_samples",
                 "filled_gaps")
+
+
+def _decimals(t: float) -> int | None:
+    """Decimal places of ``repr(t)``, or None where it has an exponent."""
+    text = repr(t)
+    if "e" in text or "n" in text:
+        return None
+    return len(text.partition(".")[2])
+
+
+def _fill_times(t_last: float, t_next: float, dt: float, count: int) -> np.ndarray:
+    """Times of the ``count`` samples a gap fill inserts after ``t_last``: the expected
+    clock, rounded to the decimal places its two neighbours are written with (so that
+    ``1.118`` is not written ``1.1179999999999999`` between ``1.0`` and ``2.001``)."""
+    times = t_last + dt * np.arange(1, count + 1)
+    places = [_decimals(t_last), _decimals(t_next)]
+    if None not in places and max(places) <= 12:
+        times = np.round(times, max(places))
+    return times
 #: Samples per piece of the observer's block recursion: small enough to stay in cache and
 #: for OpenBLAS to keep its matrix products on one thread (with 65536, it threads them and
 #: a busy machine runs four times slower), large enough to amortise the calls.
@@ -165,7 +186,8 @@ class StreamingRecoverer:
         Physical bound on |acceleration| in m/s^2 (default 1000, about 100 g): a larger
         value is a bad sample, like NaN.
     max_gap_s : float
-        Longest gap hold mode fills, in seconds (default 10).
+        Longest gap hold mode fills, in seconds (default 10; at most ``MAX_FILL_SAMPLES``,
+        2^20, samples).
 
     Notes
     -----
@@ -197,7 +219,7 @@ class StreamingRecoverer:
         self.dt = 1.0 / self.fs
         self._dt_low = self.dt * (1.0 - rate_tolerance)
         self._dt_high = self.dt * (1.0 + rate_tolerance)
-        self._max_gap_samples = int(self.max_gap_s * self.fs)
+        self._max_gap_samples = min(int(self.max_gap_s * self.fs), MAX_FILL_SAMPLES)
         self.columns = gain_file.sensor_columns
         self.n_sensors = len(self.columns)
         self.policy = gain_file.policy
@@ -433,6 +455,17 @@ class StreamingRecoverer:
         t_last = self._t_last if first == 0 else float(times[first - 1])
         v_last = self._last_speed if (first == 0 or speed is None) else float(speed[first - 1])
         tolerance = self.rate_tolerance * self.dt
+        # Once per chunk: the samples that are not plainly good after their input
+        # predecessor. Between two of them the input runs on its own clock and is copied
+        # whole, so the Python loop below visits only suspects and their successors.
+        input_steps = np.diff(times, prepend=np.nan)
+        suspect = ~((np.abs(accel) <= self.max_accel).all(axis=1)
+                    & (np.abs(times) <= MAX_TIME)
+                    & (input_steps >= self._dt_low) & (input_steps <= self._dt_high))
+        if speed is not None:
+            suspect |= ~((speed >= 0) & (speed <= MAX_SPEED))
+        suspects = np.flatnonzero(suspect).tolist()
+        next_suspect = 0
         refusal = None
         k = first
         while k < n:
@@ -451,7 +484,7 @@ class StreamingRecoverer:
                     self.repairs["dropped_duplicates"] += 1
                     self.repaired += 1
                     k += 1
-                    continue
+                    continue  # the next sample is checked against the same t_last
                 else:
                     steps = round(step / self.dt) if math.isfinite(step) else 0
                     if (abs(t) <= MAX_TIME and 2 <= steps <= self._max_gap_samples + 1
@@ -480,7 +513,7 @@ class StreamingRecoverer:
                 held = True
             if filled:
                 pieces_a.append(np.tile(prev, (filled, 1)))
-                pieces_t.append(t_last + self.dt * np.arange(1, filled + 1))
+                pieces_t.append(_fill_times(t_last, t, self.dt, filled))
                 if pieces_v is not None:
                     pieces_v.append(np.full(filled, v_last))
                 self.repairs["filled_samples"] += filled
@@ -497,9 +530,12 @@ class StreamingRecoverer:
                 pieces_v.append(np.array([v]))
             prev, t_last, v_last = row, t, v
             k += 1
-            # Copy the good stretch that follows in one piece.
-            rest = self._first_bad(accel[k:], times[k:], _tail(speed, k), t_last)
-            stop = n if rest is None else k + rest
+            if t != float(times[k - 1]):
+                continue  # retimed: the next sample's step is not its input step
+            # On the input's clock again: copy up to the next suspect.
+            while next_suspect < len(suspects) and suspects[next_suspect] < k:
+                next_suspect += 1
+            stop = suspects[next_suspect] if next_suspect < len(suspects) else n
             if stop > k:
                 pieces_a.append(accel[k:stop])
                 pieces_t.append(times[k:stop])
