@@ -75,6 +75,16 @@ class PenaltyResult:
     stability_margin: float
 
 
+def check_backend(backend: str) -> None:
+    """Refuse a ``backend`` other than ``"auto"``, ``"compiled"`` or ``"numpy"``, and
+    ``"compiled"`` where the extension was not built."""
+    if backend not in ("auto", "compiled", "numpy"):
+        raise ValueError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}")
+    if backend == "compiled" and not interleaved.AVAILABLE:
+        raise RuntimeError("backend='compiled' but road_env._recursion was not built "
+                           "(it needs a C compiler at install)")
+
+
 def scored_road_set(road_set: RoadSet) -> RoadSet:
     """The road set as the time-domain penalties score it: a whole number of
     :data:`road_env.lti.GRANULE` samples (the last ``n_samples % 256`` dropped)."""
@@ -151,11 +161,7 @@ class TimeDomainPenalty:
     def __init__(self, road_set: RoadSet, car: QuarterCar, *, highpass: HighPass | None = None,
                  transient_s: float = 2.0, tail_s: float = 0.5,
                  backend: Literal["auto", "compiled", "numpy"] = "auto") -> None:
-        if backend not in ("auto", "compiled", "numpy"):
-            raise ValueError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}")
-        if backend == "compiled" and not interleaved.AVAILABLE:
-            raise RuntimeError("backend='compiled' but road_env._recursion was not built "
-                               "(it needs a C compiler at install)")
+        check_backend(backend)
         road_set = scored_road_set(road_set)
         self.road_set = road_set
         self.model = quarter_car_model(car, road_set.sensors)

@@ -26,6 +26,7 @@ from road_env.penalties import (
     DEFAULT_FREQUENCIES_HZ,
     UNSTABLE_PENALTY,
     PenaltyResult,
+    check_backend,
     scored_road_set,
     scored_window,
 )
@@ -86,11 +87,7 @@ class TyreForcePenalty:
     def __init__(self, road_set: RoadSet, car: QuarterCar, *, highpass: HighPass | None = None,
                  transient_s: float = 2.0, tail_s: float = 0.5,
                  backend: Literal["auto", "compiled", "numpy"] = "auto") -> None:
-        if backend not in ("auto", "compiled", "numpy"):
-            raise ValueError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}")
-        if backend == "compiled" and not interleaved.AVAILABLE:
-            raise RuntimeError("backend='compiled' but road_env._recursion was not built "
-                               "(it needs a C compiler at install)")
+        check_backend(backend)
         if road_set.sensors != "both":
             raise ValueError(f"the tyre-force recovery needs both accelerometers; the road "
                              f"set has sensor set {road_set.sensors!r}")
