@@ -139,8 +139,11 @@ GAIN_PATHS = list(_paths(GAIN_FILE.to_dict()))[1:]
 
 
 def _finite_run(recoverer: StreamingRecoverer) -> None:
-    rows = np.vstack([recoverer.push(ACCEL[:60], TIMES[:60] + (
-        0 if recoverer._t_last is None else recoverer._t_last + 1 / FS)), recoverer.finish()])
+    # On the recoverer's own clock: a hostile edit may leave a valid file of another rate.
+    times = np.arange(60) * recoverer.dt
+    if recoverer._t_last is not None:
+        times += recoverer._t_last + recoverer.dt
+    rows = np.vstack([recoverer.push(ACCEL[:60], times), recoverer.finish()])
     assert np.all(np.isfinite(rows))
 
 
