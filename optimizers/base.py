@@ -293,6 +293,8 @@ class Optimizer(abc.ABC):
     #: plug-in may need more than a batched objective (the problem's settings) and budgets
     #: its training in its own units.
     trains_policy: ClassVar[bool] = False
+    #: The fewest free gains the plug-in can search (``cmaes``: 2; pycma has no 1-D mode).
+    min_dimension: ClassVar[int] = 1
 
     def __init__(self, **options: Any) -> None:
         self.options = options

@@ -53,8 +53,10 @@ def binding_bounds(objective: Callable[[np.ndarray], np.ndarray], bounds: GainBo
     if not marks:
         return []
     beyond = np.tile(gains, (len(marks), 1))
+    # A box of free gains (optimizers.problem.SubBox) indexes them among the full gains.
+    columns = getattr(bounds, "free", range(gains.size))
     for row, (i, side) in enumerate(marks):
-        beyond[row, i] *= factor if side == "high" else 1.0 / factor
+        beyond[row, columns[i]] *= factor if side == "high" else 1.0 / factor
     here = float(objective(gains[None, :])[0])
     there = np.asarray(objective(beyond), dtype=float)
     return [f"{bounds.names[i]} {side}" for (i, side), value in zip(marks, there, strict=True)

@@ -107,9 +107,14 @@ class CMAES(Optimizer):
         self.popsize = popsize
         self._stats: dict[str, Any] = {}
 
+    min_dimension = 2
+
     def search(self, problem: Problem, seed: int) -> None:
         rng = np.random.default_rng([seed, 0xC3A])
         d = problem.dimension
+        if d < self.min_dimension:
+            raise ValueError(f"cmaes needs at least {self.min_dimension} free gains (pycma "
+                             f"has no one-dimensional search), got {d}")
         popsize = self.popsize or 4 + int(3 * np.log(d))
         self._stats = {"restarts": 0, "stops": []}
         restart = 0

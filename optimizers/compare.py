@@ -40,6 +40,7 @@ from optimizers.costs import REPORT_STAGES, comparison_stages, measure_unit_cost
 from optimizers.export import HeldOut, export_policy_winner, export_static
 from optimizers.problem import (
     METHODS,
+    PENALTIES,
     ProblemSettings,
     TestScore,
     TestScorer,
@@ -105,6 +106,10 @@ examples:
   python -m optimizers.compare --sensors both       both accelerometers (accuracy set by the model)
   python -m optimizers.compare --method tyre-force  tune the tyre-force recovery (both sensors)
   python -m optimizers.compare --set rl.timesteps=20000   train the RL policy longer
+  python -m optimizers.compare --optimizers ga+nelder-mead --penalty frequency --fix G=2
+                                                    the source's own protocol (G fixed at 2 1/s,
+                                                    H by GA then Nelder-Mead on the Bode-plot
+                                                    penalty), scored on the same test drives
   python -m optimizers.compare --optimizers ga,cmaes --budget 500 --seeds 5
   python -m optimizers.compare --workers 2          populations evaluated in 2 processes
   python -m optimizers.compare --scheduler tcp://10.0.0.5:8786   on a Dask cluster
@@ -309,6 +314,20 @@ def _options(settings: list[tuple[str, str, object]]) -> dict[str, dict]:
     return options
 
 
+def _fix(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` -> (name, value); the name is checked against the problem's gains
+    later (they depend on --sensors and --method)."""
+    name, sep, raw = text.partition("=")
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (sep and name.strip()) or not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"--fix takes NAME=VALUE with a positive value "
+                                         f"(e.g. G=2), got {text!r}")
+    return name.strip(), value
+
+
 def _seeds(text: str) -> list[int]:
     try:
         if "," in text:
@@ -372,6 +391,19 @@ def build_parser() -> argparse.ArgumentParser:
              "nominal linear car. The changing drives of the second table need a quarter "
              "car: with half-car they use the linear one")
     parser.add_argument(
+        "--penalty", choices=PENALTIES, default="time",
+        help="the training penalty: 'time' (default), the time-domain penalty over "
+             "randomised drives; 'frequency', the source's sum over frequencies of "
+             "(f_desired - f_simulated)^2 on the Bode plot of the nominal car "
+             "(road_env.FrequencyDomainPenalty). Every row is scored on the same held-out "
+             "test drives with the time-domain scorer either way. Policy plug-ins (rl, "
+             "schedule), which train on drives, are left out with 'frequency'")
+    parser.add_argument(
+        "--fix", type=_fix, action="append", default=[], metavar="NAME=VALUE",
+        help="hold a gain fixed, repeatable: --fix G=2 holds G at 2 1/s and the optimisers "
+             "search the remaining gains (names as in the table: G, H_sprung, H_unsprung; "
+             "tyre-force: a, b, leak). Policy plug-ins (rl, schedule) are left out")
+    parser.add_argument(
         "--quick", action="store_true",
         help=f"a small problem ({QUICK_SETTINGS.n_roads} training drives x "
              f"{QUICK_SETTINGS.duration:g} s at {QUICK_SETTINGS.fs:g} Hz, "
@@ -415,15 +447,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     sensors = args.sensors or ("both" if tyre_force else DEFAULT_SENSORS)
     if tyre_force and sensors != "both":
         parser.error(f"--method tyre-force needs both accelerometers, got --sensors {sensors}")
-    settings = (QUICK_SETTINGS if args.quick else ProblemSettings()).with_(
-        sensors=sensors, plant=args.plant, method=args.method)
+    try:
+        settings = (QUICK_SETTINGS if args.quick else ProblemSettings()).with_(
+            sensors=sensors, plant=args.plant, method=args.method, penalty_kind=args.penalty,
+            fixed=tuple(args.fix))
+    except ValueError as exc:
+        flag = "--fix" if "fixed" in str(exc) else "--penalty"
+        parser.error(f"{flag}: {str(exc).partition(': ')[2] or exc}")
     budget = args.budget or (QUICK_BUDGET if args.quick else DEFAULT_BUDGET)
     seeds = args.seeds or list(range(QUICK_SEEDS if args.quick else DEFAULT_SEEDS))
+    # Policy plug-ins train on drives of observer gains in the full box.
+    no_policy = {"--method tyre-force": tyre_force, "--penalty frequency":
+                 args.penalty == "frequency", "--fix": bool(args.fix)}
+    no_policy = [flag for flag, on in no_policy.items() if on]
     names = args.optimizers or [name for name in registry.names()
-                                if not (tyre_force and registry.get(name).trains_policy)]
-    if tyre_force and any(registry.get(name).trains_policy for name in names):
-        parser.error("--method tyre-force: a policy optimiser (rl) chooses observer gains; "
-                     "leave it out of --optimizers")
+                                if not (no_policy and registry.get(name).trains_policy)]
+    free = settings.search_bounds.dimension
+    if not args.optimizers:  # the default set: those that can search this many gains
+        names = [name for name in names if registry.get(name).min_dimension <= free]
+    narrow = [name for name in names if registry.get(name).min_dimension > free]
+    if narrow:
+        parser.error(f"--fix: {', '.join(narrow)} cannot search {free} free gain(s); leave "
+                     f"it out of --optimizers")
+    policies = [name for name in names if registry.get(name).trains_policy]
+    if no_policy and policies:
+        parser.error(f"{', '.join(no_policy)}: the policy optimiser(s) {', '.join(policies)} "
+                     f"train on drives with every observer gain free; leave them out of "
+                     f"--optimizers")
     options = _options(args.options)
     if args.quick:  # the quick defaults, under anything --set says
         options = {name: QUICK_OPTIONS.get(name, {}) | options.get(name, {})

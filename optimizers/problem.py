@@ -18,6 +18,12 @@ of :class:`road_env.TyreForceBounds` (the optimisers see the same unit box eithe
 To train on another objective (the GainSelection environment's batched path, say), pass
 ``objective=`` to :func:`build_problem`: a picklable callable from physical gains
 ``(P, d)`` to penalties ``(P,)``.
+
+Two settings reproduce the source's own protocol without touching any plug-in:
+``penalty="frequency"`` trains on the frequency-domain penalty (on the nominal car, as the
+source did) instead of the time-domain one, and ``fixed=(("G", 2.0),)`` holds gains at
+given values, so the optimisers search a :class:`SubBox` of the remaining gains (the test
+still scores every result on the time-domain test drives).
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ from road_env.gains import (
     DEFAULT_RATIO_SPAN,
     GainBounds,
     TyreForceBounds,
+    _LogBox,
 )
 from road_env.penalties import (
     DEFAULT_FREQUENCIES_HZ,
@@ -53,7 +60,9 @@ from road_env.vehicle import THESIS_CAR, QuarterCar
 
 __all__ = [
     "METHODS",
+    "PENALTIES",
     "ProblemSettings",
+    "SubBox",
     "TestScore",
     "TestScorer",
     "TrainingObjective",
@@ -65,6 +74,66 @@ __all__ = [
 
 #: Recovery structures a problem can tune.
 METHODS = ("observer", "tyre-force")
+#: Training penalties: the time-domain one over randomised drives, or the source's
+#: frequency-domain ``sum_f |1 - T(j 2 pi f)|^2`` on the nominal car.
+PENALTIES = ("time", "frequency")
+
+
+class SubBox(_LogBox):
+    """The box of the free gains of ``full``, the others held at fixed values.
+
+    Its unit box has one axis per free gain; :meth:`to_physical` returns the *full*
+    physical gains (fixed ones inserted), so an objective and a result see every gain, and
+    :meth:`to_unit` takes full gains and returns the free ones' unit coordinates.
+
+    Parameters
+    ----------
+    full : GainBounds or TyreForceBounds
+        The box of every gain.
+    fixed : tuple of (str, float)
+        ``(name, value)`` of each fixed gain; names from ``full.names``, values inside it.
+    """
+
+    def __init__(self, full: GainBounds | TyreForceBounds,
+                 fixed: tuple[tuple[str, float], ...]) -> None:
+        names = list(full.names)
+        values = dict(fixed)
+        self.full = full
+        self.fixed = tuple(fixed)
+        #: Indices (into the full gains) of the free gains, and of the fixed ones.
+        self.free = tuple(i for i, n in enumerate(names) if n not in values)
+        self.fixed_index = tuple(names.index(n) for n, _ in fixed)
+        self.fixed_values = np.array([v for _, v in fixed], dtype=float)
+        self.dimension = len(self.free)
+        self.lower = np.asarray(full.lower, dtype=float)[list(self.free)]
+        self.upper = np.asarray(full.upper, dtype=float)[list(self.free)]
+        self.names = tuple(names[i] for i in self.free)
+
+    def _what(self) -> str:
+        return ", ".join(self.names) + " (free)"
+
+    def to_physical(self, unit: np.ndarray) -> np.ndarray:
+        """Full physical gains ``(..., full.dimension)`` of free unit points."""
+        free = super().to_physical(unit)
+        gains = np.empty((*free.shape[:-1], self.full.dimension))
+        gains[..., list(self.free)] = free
+        gains[..., list(self.fixed_index)] = self.fixed_values
+        return gains
+
+    def to_unit(self, gains: np.ndarray) -> np.ndarray:
+        """Unit coordinates of the free gains of full physical gains."""
+        gains = self.full._check(gains, "gains")
+        return super().to_unit(gains[..., list(self.free)])
+
+    def contains(self, gains: np.ndarray) -> bool:
+        """Whether full gains lie in the box and hold the fixed values."""
+        gains = self.full._check(gains, "gains")
+        return bool(self.full.contains(gains) and np.allclose(
+            gains[..., list(self.fixed_index)], self.fixed_values, rtol=1e-12, atol=0.0))
+
+    def __repr__(self) -> str:
+        held = ", ".join(f"{n}={v:g}" for n, v in self.fixed)
+        return f"SubBox({self.full!r}, fixed {held})"
 
 
 @dataclass(frozen=True)
@@ -122,6 +191,10 @@ class ProblemSettings:
     method: str = "observer"
     ratio_span: float = DEFAULT_RATIO_SPAN
     leak_range: tuple[float, float] = DEFAULT_LEAK_RANGE
+    #: The training penalty (:data:`PENALTIES`); the test is time-domain either way.
+    penalty_kind: str = "time"
+    #: ``(name, value)`` of gains held fixed in training, e.g. ``(("G", 2.0),)``.
+    fixed: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -156,6 +229,16 @@ class ProblemSettings:
                              f"(both {self.train_seed}): test drives must be held out")
         object.__setattr__(self, "frequencies_hz", tuple(float(f) for f in self.frequencies_hz))
         self.bounds  # noqa: B018  (validates the ranges)
+        if self.penalty_kind not in PENALTIES:
+            raise ValueError(f"ProblemSettings.penalty_kind: unknown penalty "
+                             f"{self.penalty_kind!r}; choose one of {list(PENALTIES)}")
+        object.__setattr__(self, "fixed", _checked_fixed(self.fixed, self.bounds))
+
+    @property
+    def search_bounds(self) -> GainBounds | TyreForceBounds | SubBox:
+        """The box the optimisers search: :attr:`bounds`, or its free part if gains are
+        :attr:`fixed`."""
+        return SubBox(self.bounds, self.fixed) if self.fixed else self.bounds
 
     @property
     def bounds(self) -> GainBounds | TyreForceBounds:
@@ -182,7 +265,8 @@ class ProblemSettings:
                 "g_range": list(self.g_range), "h_range": list(self.h_range),
                 "transient_s": self.transient_s, "tail_s": self.tail_s,
                 "frequencies_hz": list(self.frequencies_hz), "plant": self.plant,
-                "method": self.method,
+                "method": self.method, "penalty": self.penalty_kind,
+                **({"fixed": dict(self.fixed)} if self.fixed else {}),
                 **({"ratio_span": self.ratio_span, "leak_range": list(self.leak_range)}
                    if self.method == "tyre-force" else {})}
 
@@ -208,18 +292,68 @@ class ProblemSettings:
                              tail_s=self.tail_s)
 
 
+def _checked_fixed(fixed: object, bounds: GainBounds | TyreForceBounds
+                   ) -> tuple[tuple[str, float], ...]:
+    """``fixed`` as ``((name, value), ...)`` after checking names, values and that one gain
+    stays free."""
+    pairs = tuple(dict(fixed).items()) if isinstance(fixed, dict) else tuple(fixed)
+    checked = []
+    for pair in pairs:
+        name, value = pair
+        if name not in bounds.names:
+            raise ValueError(f"ProblemSettings.fixed: unknown gain {name!r}; the gains are "
+                             f"{', '.join(bounds.names)}")
+        i = bounds.names.index(name)
+        low, high = float(bounds.lower[i]), float(bounds.upper[i])
+        if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating))
+                or not math.isfinite(value) or not low <= value <= high):
+            raise ValueError(f"ProblemSettings.fixed: {name}={value!r} must be a number in "
+                             f"the box [{low:g}, {high:g}]")
+        checked.append((str(name), float(value)))
+    names = [n for n, _ in checked]
+    if len(set(names)) != len(names):
+        raise ValueError(f"ProblemSettings.fixed: a gain is fixed twice in {names}")
+    if len(names) >= len(bounds.names):
+        raise ValueError(f"ProblemSettings.fixed: every gain ({', '.join(names)}) is "
+                         f"fixed; leave at least one to search")
+    return tuple(checked)
+
+
+class FrequencyObjective:
+    """The frequency-domain penalty of a population (the source's training penalty).
+
+    Cheap (a few frequency responses per candidate), on the nominal car: no drives, no
+    noise, no model mismatch, as in the source.
+    """
+
+    def __init__(self, settings: ProblemSettings) -> None:
+        if settings.method == "tyre-force":
+            self.penalty = TyreForceFrequencyPenalty(settings.car, settings.frequencies_hz)
+            self._split = lambda g: (g,)
+        else:
+            self.penalty = FrequencyDomainPenalty(settings.car, settings.sensors,
+                                                  settings.frequencies_hz)
+            self._split = lambda g: (g[0], g[1:])
+
+    def batch(self, gains: np.ndarray) -> np.ndarray:
+        gains = np.atleast_2d(np.asarray(gains, dtype=float))
+        return np.array([self.penalty(*self._split(g)) for g in gains])
+
+
 # One training penalty per (thread, settings): built once, reused by every batch.
 _local = threading.local()
 _CACHE_SIZE = 2
 
 
-def _training_penalty(settings: ProblemSettings) -> TimeDomainPenalty:
+def _training_penalty(settings: ProblemSettings) -> TimeDomainPenalty | FrequencyObjective:
     cache: dict[ProblemSettings, TimeDomainPenalty] = _local.__dict__.setdefault("cache", {})
     penalty = cache.get(settings)
     if penalty is None:
         while len(cache) >= _CACHE_SIZE:
             cache.pop(next(iter(cache)))
-        penalty = cache[settings] = settings.penalty(settings.training_roads())
+        penalty = cache[settings] = (FrequencyObjective(settings)
+                                     if settings.penalty_kind == "frequency"
+                                     else settings.penalty(settings.training_roads()))
     return penalty
 
 
@@ -266,11 +400,14 @@ class TrainingObjective:
 
 def build_problem(settings: ProblemSettings, *, objective: BatchObjective | None = None,
                   chunk_size: int | None = None) -> Problem:
-    """The training problem: bounds from ``settings``, the training penalty as objective."""
+    """The training problem: the search box from ``settings`` (its free gains, if some are
+    fixed: :attr:`ProblemSettings.search_bounds`), the training penalty as objective."""
     objective = TrainingObjective(settings) if objective is None else objective
-    return Problem(settings.bounds, objective, chunk_size=chunk_size,
-                   name=f"{settings.n_roads} drives x {settings.duration:g} s at "
-                        f"{settings.fs:g} Hz, sensors {settings.sensors}")
+    data = ("frequency-domain penalty on the nominal car" if settings.penalty_kind == "frequency"
+            else f"{settings.n_roads} drives x {settings.duration:g} s at {settings.fs:g} Hz")
+    held = "".join(f", {n} fixed at {v:g}" for n, v in settings.fixed)
+    return Problem(settings.search_bounds, objective, chunk_size=chunk_size,
+                   name=f"{data}, sensors {settings.sensors}{held}")
 
 
 @dataclass(frozen=True)

@@ -62,9 +62,15 @@ def adaptive_caption(comparison: Comparison) -> str:
 
 def caption(comparison: Comparison) -> str:
     s = comparison.settings
-    return (f"Training: {s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
-            f"{s.train_seed}), sensors {s.sensors}"
-            f"{_STRUCTURE.get(s.method, '')}; test: {s.n_test_roads} held-out drives "
+    training = (f"the source's frequency-domain penalty on the nominal car (no drives, "
+                f"{len(s.frequencies_hz)} frequencies)" if s.penalty_kind == "frequency"
+                else f"{s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
+                     f"{s.train_seed})")
+    return (f"Training: {training}, sensors {s.sensors}"
+            f"{_STRUCTURE.get(s.method, '')}"
+            + "".join(f"; {n} fixed at {v:g}" for n, v in s.fixed)
+            + f"; test (time-domain, whatever the training penalty): {s.n_test_roads} "
+            f"held-out drives "
             f"(seed {s.test_seed}). Budget {comparison.budget} penalty evaluations, seeds "
             f"{', '.join(map(str, comparison.seeds))}. Test metrics are means over seeds; "
             f"gains are those of each optimiser's best training run. 'evals to "
