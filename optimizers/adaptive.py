@@ -28,6 +28,8 @@ from road_env.envs import AdaptiveGainEnv, DriveResult
 from road_env.policy import MLPPolicy
 
 __all__ = [
+    "ORACLE_DECADES",
+    "ORACLE_PER_AXIS",
     "AdaptiveScore",
     "AdaptiveTest",
     "make_env",
@@ -42,6 +44,10 @@ DEFAULT_TEST_DURATION_S = 60.0
 #: Domain-separation words of the seed derivations (training and test never share one).
 _TRAIN_WORD = 0x7EA1
 _TEST_WORD = 0xADA7
+#: The oracle's log grid about the best static gains: points per axis and decades each
+#: side (5 x 5 for (G, H): steps of 0.75 decade; 3 x 3 x 3 for three gains).
+ORACLE_PER_AXIS = 5
+ORACLE_DECADES = 1.5
 
 
 def make_env(settings: ProblemSettings, duration: float | None = None,
@@ -188,3 +194,53 @@ class AdaptiveTest:
         act = policy_callable(policy, self.env)
         return self._score([self.env.run_policy(act, s, initial_gains) for s in self.seeds],
                            True)
+
+    def oracle_grid(self, base: np.ndarray, per_axis: int | None = None,
+                    decades: float = ORACLE_DECADES) -> np.ndarray:
+        """Physical gains of a log grid about ``base``, ``(per_axis ** d, d)``: each gain
+        from ``base / 10**decades`` to ``base * 10**decades`` (clipped into the box), with
+        ``base`` itself at the centre (``per_axis`` odd; :data:`ORACLE_PER_AXIS` for two
+        gains, 3 for three by default)."""
+        base = np.asarray(base, dtype=float).reshape(-1)
+        d = self.env.bounds.dimension
+        per_axis = (ORACLE_PER_AXIS if d <= 2 else 3) if per_axis is None else per_axis
+        if base.size != d:
+            raise ValueError(f"oracle_grid: base must have {d} gains, got {base.tolist()}")
+        if per_axis < 3 or per_axis % 2 == 0:
+            raise ValueError(f"oracle_grid: per_axis must be odd and >= 3, got {per_axis!r}")
+        steps = 10.0 ** np.linspace(-decades, decades, per_axis)
+        axes = [b * steps for b in base]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, d)
+        low, high = self.env.bounds.lower, self.env.bounds.upper
+        return np.unique(np.clip(grid, low, high), axis=0)
+
+    def score_oracle(self, base: np.ndarray, per_axis: int | None = None,
+                     decades: float = ORACLE_DECADES) -> AdaptiveScore:
+        """Hindsight-best grid gains per window: the reach of adapting on these drives.
+
+        Every gain of :meth:`oracle_grid` about ``base`` (the best static gains, say) drives
+        every drive held constant (the true error of each window is known in simulation);
+        each window then takes the grid gains with the lowest penalty on it. A window's
+        state is that of its gains held from the drive's start, so switching costs
+        nothing: an optimistic bound of what a policy choosing among the grid's gains
+        could reach, not a policy. ``base`` is in the grid, so the oracle is never worse
+        than ``base`` held constant. A grid point that is unstable scores no window.
+        """
+        grid = self.oracle_grid(base, per_axis, decades)
+        drives = []
+        n = self.env.n_windows
+        for seed in self.seeds:
+            penalties = np.full((len(grid), n), np.inf)
+            rms = np.full((len(grid), n), np.inf)
+            for k, gains in enumerate(grid):
+                result = self.env.evaluate_constant(gains, seed)
+                if result.unstable:  # unstable gains: unstable from the first window
+                    continue
+                penalties[k] = result.penalties
+                rms[k] = result.relative_rms
+            best = np.argmin(penalties, axis=0)
+            window = np.arange(n)
+            drives.append(DriveResult(float(-penalties[best, window].sum()),
+                                      penalties[best, window], rms[best, window],
+                                      grid[best], False))
+        return self._score(drives, True)

@@ -35,7 +35,7 @@ from optimizers.adaptive import (
 )
 from optimizers.base import Problem, Result
 from optimizers.binding import binding_bounds, on_bounds
-from optimizers.comparison import REFERENCE_NAME, Comparison, Run
+from optimizers.comparison import REFERENCE_NAME, Comparison, OracleScore, Run
 from optimizers.costs import REPORT_STAGES, comparison_stages, measure_unit_costs, run_kind
 from optimizers.export import HeldOut, export_policy_winner, export_static
 from optimizers.problem import (
@@ -235,12 +235,26 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
             else:
                 name_runs[i] = Run(run.result, run.test,
                                    held_constant(run.result.gains, label), bounds=run.bounds)
+    oracle = None
+    static = [n for n, name_runs in runs.items() if not name_runs[0].result.is_policy]
+    if static:
+        best_static = min(static, key=lambda n: np.mean([r.adaptive.penalty
+                                                          for r in runs[n]]))
+        base = min(runs[best_static], key=lambda r: r.adaptive.penalty).result.gains
+        with plan.stage("adaptive oracle", "changing drives: hindsight-best grid gains "
+                                           "per window") as stage:
+            oracle_started = time.perf_counter()
+            oracle = OracleScore(adaptive.score_oracle(base), base,
+                                 len(adaptive.oracle_grid(base)),
+                                 time.perf_counter() - oracle_started)
+            stage.done(f"oracle: {oracle.grid_size} grid gains about {best_static}'s in "
+                       f"{oracle.seconds:.1f} s, window penalty {oracle.score.penalty:.4g}")
     kalman = None
     if reference:
         with plan.stage("kalman reference", "kalman smoother on the test drives"):
             kalman = kalman_reference(scorer)
     return Comparison(settings, budget, tuple(seeds), runs, time.perf_counter() - started,
-                      (adaptive.n_drives, adaptive.duration), kalman)
+                      (adaptive.n_drives, adaptive.duration), kalman, oracle)
 
 
 def bound_marks(problem: Problem, gains: np.ndarray) -> str:

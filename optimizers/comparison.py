@@ -20,10 +20,13 @@ from optimizers.base import Result
 from optimizers.problem import ProblemSettings, TestScore
 from optimizers.reference import ReferenceScore
 
-__all__ = ["NEAR_BEST", "REFERENCE_NAME", "VERY_NEAR_BEST", "Comparison", "Run"]
+__all__ = ["NEAR_BEST", "ORACLE_NAME", "REFERENCE_NAME", "VERY_NEAR_BEST", "Comparison",
+           "OracleScore", "Run"]
 
 #: Name of the Kalman smoother's reference row.
 REFERENCE_NAME = "kalman-smoother (reference)"
+#: Name of the hindsight oracle's row of the changing-drive table.
+ORACLE_NAME = "oracle (hindsight)"
 #: Within this fraction of the best penalty any run found counts as "there".
 NEAR_BEST = 0.01
 #: A finer mark: where methods differ when every one gets within 1 % quickly.
@@ -45,6 +48,19 @@ class Run:
     bounds: str = ""
 
 
+@dataclass(frozen=True)
+class OracleScore:
+    """Hindsight-best grid gains per window on the changing drives
+    (:meth:`optimizers.adaptive.AdaptiveTest.score_oracle`)."""
+
+    score: AdaptiveScore
+    #: The grid's centre: the best static gains on the changing drives.
+    base: np.ndarray
+    grid_size: int
+    #: Seconds it took (every grid gain over every drive).
+    seconds: float
+
+
 @dataclass
 class Comparison:
     """All runs of a comparison, by optimiser (in the order asked)."""
@@ -57,6 +73,8 @@ class Comparison:
     adaptive_test: tuple[int, float] = (DEFAULT_TEST_DRIVES, DEFAULT_TEST_DURATION_S)
     #: The Kalman RTS smoother on the same test drives (:mod:`optimizers.reference`).
     reference: ReferenceScore | None = None
+    #: Hindsight-best grid gains per window on the changing drives (None: no static row).
+    oracle: OracleScore | None = None
 
     @property
     def best_training_penalty(self) -> float:
@@ -126,7 +144,22 @@ class Comparison:
                                 [r.adaptive_constant for r in runs]))
             else:
                 rows.append(row(name, "constant gains", [r.adaptive for r in runs]))
+        if self.oracle is not None:
+            rows.append(row(ORACLE_NAME, "best grid gains/window", [self.oracle.score])
+                        | {"window_penalty_std": math.nan, "seeds": 0})
         return rows
+
+    def oracle_capture(self, name: str) -> float | None:
+        """Fraction of the oracle's improvement over the best static gains that ``name``'s
+        mean window penalty captures (1: all of it, 0: none, negative: worse than the best
+        static gains), or None without an oracle that improves on them."""
+        best = self.best_static_adaptive
+        if self.oracle is None or best is None or name not in self.runs:
+            return None
+        reach = self._adaptive_mean(best) - self.oracle.score.penalty
+        if not reach > 0:
+            return None
+        return (self._adaptive_mean(best) - self._adaptive_mean(name)) / reach
 
     def adaptation_gain(self, name: str) -> float | None:
         """How much lower (fraction) policy ``name``'s mean window penalty is than that of

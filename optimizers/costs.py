@@ -113,6 +113,10 @@ def comparison_stages(costs: UnitCosts, settings: ProblemSettings, names: Sequen
         if optimizer.trains_policy:
             stages += [("adaptive policy", 2 * windows * costs.window)] * len(seeds)
         stages += [("adaptive constant", windows * costs.window)] * len(seeds)
+    if any(not registry.get(name).trains_policy for name in names):
+        # The oracle: every gain of its grid about the best static gains, held constant.
+        grid = 5 ** 2 if settings.bounds.dimension <= 2 else 3 ** settings.bounds.dimension
+        stages.append(("adaptive oracle", grid * windows * costs.window))
     if reference:
         stages.append(("kalman reference", costs.kalman_reference))
     return stages

@@ -11,6 +11,7 @@ import pytest
 from optimizers import registry
 from optimizers.base import Result
 from optimizers.compare import QUICK_SETTINGS, REFERENCE_NAME, build_parser, main
+from optimizers.comparison import ORACLE_NAME
 from optimizers.export import HeldOut, export_policy_winner, export_static, static_path
 from optimizers.problem import TestScorer
 from road_env.features import FeatureSpec
@@ -70,7 +71,12 @@ def test_quick_writes_the_table(quick_run):
     expected = []
     for name in registry.names():  # a policy, then its base gains held constant
         expected += [name, f"{name} base gains"] if name in ("rl", "schedule") else [name]
-    assert [r["optimizer"] for r in adaptive] == expected
+    assert [r["optimizer"] for r in adaptive] == [*expected, ORACLE_NAME]
+    oracle, adaptive = adaptive[-1], adaptive[:-1]
+    # The grid holds the best static run's gains: never above any static row's mean.
+    assert float(oracle["window_penalty_mean"]) <= min(
+        float(r["window_penalty_mean"]) for r in adaptive if r["mode"] == "constant gains")
+    assert int(oracle["seeds"]) == 0 and int(oracle["unstable_drives"]) == 0
     for row in adaptive:
         assert int(row["drives"]) == 4 and int(row["seeds"]) == 2
         # In the wide box 24 random draws may land far from the ridge, and 2048 windows of
@@ -82,7 +88,7 @@ def test_quick_writes_the_table(quick_run):
                                              "constant gains (control)"}
     markdown = (quick_run / "comparison.md").read_text()
     # Two tables: header + rows, each.
-    assert markdown.count("\n| ") == 2 + len(rows) + 1 + len(adaptive) and "Winner" in markdown
+    assert markdown.count("\n| ") == 2 + len(rows) + 1 + len(adaptive) + 1 and "Winner" in markdown
     assert "## Held-out changing drives" in markdown
     assert ("The adaptive policy (rl) beats the best static gains" in markdown) != (
         "The adaptive policy (rl) does not beat the best static gains" in markdown)
@@ -279,8 +285,9 @@ def test_report_page_names_every_figure_and_table_it_wrote(quick_run):
     assert "file://" not in page and "http" not in page  # nothing fetched from elsewhere
     policies = sum(registry.get(name).trains_policy for name in registry.names())
     # header rows, one row per optimiser and the reference; one per optimiser and a control
-    # row per policy
-    assert page.count("<tr>") == 2 + len(registry.names()) + 1 + len(registry.names()) + policies
+    # row per policy, and the oracle's
+    assert page.count("<tr>") == (2 + len(registry.names()) + 1 + len(registry.names())
+                                  + policies + 1)
 
 
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",

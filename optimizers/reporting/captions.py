@@ -10,7 +10,7 @@ from __future__ import annotations
 import textwrap
 from typing import TYPE_CHECKING
 
-from optimizers.comparison import NEAR_BEST, REFERENCE_NAME, VERY_NEAR_BEST
+from optimizers.comparison import NEAR_BEST, ORACLE_NAME, REFERENCE_NAME, VERY_NEAR_BEST
 
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
@@ -57,7 +57,29 @@ def adaptive_caption(comparison: Comparison) -> str:
             f"(causal high-pass, each window's error normalised by its segment's true power, "
             f"as the static penalty normalises a drive) and relative "
             f"RMS error over every window of every drive, mean over seeds"
-            f"{'; ' + trained if trained else ''}. " + adaptive_verdict(comparison))
+            f"{'; ' + trained if trained else ''}. " + adaptive_verdict(comparison)
+            + oracle_sentence(comparison))
+
+
+def oracle_sentence(comparison: Comparison) -> str:
+    """What the oracle row is, and how much of its improvement each method captures."""
+    oracle = comparison.oracle
+    if oracle is None:
+        return ""
+    best = comparison.best_static_adaptive
+    gains = ", ".join(f"{g:.3g}" for g in oracle.base)
+    text = (f" {ORACLE_NAME}: in every window the best of {oracle.grid_size} gains of a log "
+            f"grid (+-1.5 decades about {best}'s [{gains}]), each held from the drive's "
+            f"start, chosen with hindsight of the window's true error: an optimistic bound "
+            f"(switching costs nothing), not a policy; {oracle.seconds:.1f} s to score. "
+            f"It is {100 * (1 - oracle.score.penalty / comparison._adaptive_mean(best)):.1f} "
+            f"% below the best static gains.")
+    captured = [(n, comparison.oracle_capture(n)) for n in comparison.policy_names]
+    captured = [f"{n} {100 * c:.0f} %" for n, c in captured if c is not None]
+    if captured:
+        text += (" Share of that improvement each adaptive method captures: "
+                 + ", ".join(captured) + ".")
+    return text
 
 
 def caption(comparison: Comparison) -> str:
