@@ -10,7 +10,7 @@ from __future__ import annotations
 import textwrap
 from typing import TYPE_CHECKING
 
-from optimizers.comparison import NEAR_BEST, REFERENCE_NAME, VERY_NEAR_BEST
+from optimizers.comparison import NEAR_BEST, ORACLE_NAME, REFERENCE_NAME, VERY_NEAR_BEST
 
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
@@ -57,14 +57,42 @@ def adaptive_caption(comparison: Comparison) -> str:
             f"(causal high-pass, each window's error normalised by its segment's true power, "
             f"as the static penalty normalises a drive) and relative "
             f"RMS error over every window of every drive, mean over seeds"
-            f"{'; ' + trained if trained else ''}. " + adaptive_verdict(comparison))
+            f"{'; ' + trained if trained else ''}. " + adaptive_verdict(comparison)
+            + oracle_sentence(comparison))
+
+
+def oracle_sentence(comparison: Comparison) -> str:
+    """What the oracle row is, and how much of its improvement each method captures."""
+    oracle = comparison.oracle
+    if oracle is None:
+        return ""
+    best = comparison.best_static_adaptive
+    gains = ", ".join(f"{g:.3g}" for g in oracle.base)
+    text = (f" {ORACLE_NAME}: in every window the best of {oracle.grid_size} gains of a log "
+            f"grid (+-1.5 decades about {best}'s [{gains}]), each held from the drive's "
+            f"start, chosen with hindsight of the window's true error: an optimistic bound "
+            f"(switching costs nothing), not a policy; {oracle.seconds:.1f} s to score. "
+            f"It is {100 * (1 - oracle.score.penalty / comparison._adaptive_mean(best)):.1f} "
+            f"% below the best static gains.")
+    captured = [(n, comparison.oracle_capture(n)) for n in comparison.policy_names]
+    captured = [f"{n} {100 * c:.0f} %" for n, c in captured if c is not None]
+    if captured:
+        text += (" Share of that improvement each adaptive method captures: "
+                 + ", ".join(captured) + ".")
+    return text
 
 
 def caption(comparison: Comparison) -> str:
     s = comparison.settings
-    return (f"Training: {s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
-            f"{s.train_seed}), sensors {s.sensors}"
-            f"{_STRUCTURE.get(s.method, '')}; test: {s.n_test_roads} held-out drives "
+    training = (f"the source's frequency-domain penalty on the nominal car (no drives, "
+                f"{len(s.frequencies_hz)} frequencies)" if s.penalty_kind == "frequency"
+                else f"{s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
+                     f"{s.train_seed})")
+    return (f"Training: {training}, sensors {s.sensors}"
+            f"{_STRUCTURE.get(s.method, '')}"
+            + "".join(f"; {n} fixed at {v:g}" for n, v in s.fixed)
+            + f"; test (time-domain, whatever the training penalty): {s.n_test_roads} "
+            f"held-out drives "
             f"(seed {s.test_seed}). Budget {comparison.budget} penalty evaluations, seeds "
             f"{', '.join(map(str, comparison.seeds))}. Test metrics are means over seeds; "
             f"gains are those of each optimiser's best training run. 'evals to "
