@@ -75,6 +75,15 @@ class PenaltyResult:
     stability_margin: float
 
 
+def checked_frequencies(frequencies_hz: tuple[float, ...]) -> np.ndarray:
+    """``frequencies_hz`` as a flat float array, refused unless non-empty, finite and
+    positive."""
+    freqs = np.asarray(frequencies_hz, dtype=float).reshape(-1)
+    if freqs.size == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0):
+        raise ValueError(f"frequencies_hz must be positive and finite, got {frequencies_hz!r}")
+    return freqs
+
+
 def check_backend(backend: str) -> None:
     """Refuse a ``backend`` other than ``"auto"``, ``"compiled"`` or ``"numpy"``, and
     ``"compiled"`` where the extension was not built."""
@@ -381,10 +390,7 @@ class FrequencyDomainPenalty:
     def __init__(self, car: QuarterCar, sensors: SensorSet = "both",
                  frequencies_hz: tuple[float, ...] = DEFAULT_FREQUENCIES_HZ,
                  use_phase: bool = True, plant_car: QuarterCar | None = None) -> None:
-        freqs = np.asarray(frequencies_hz, dtype=float).reshape(-1)
-        if freqs.size == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0):
-            raise ValueError(f"frequencies_hz must be positive and finite, "
-                             f"got {frequencies_hz!r}")
+        freqs = checked_frequencies(frequencies_hz)
         self.model = quarter_car_model(car, sensors)
         self.plant = self.model if plant_car is None else quarter_car_model(plant_car, sensors)
         self.frequencies_hz = freqs

@@ -27,6 +27,7 @@ from road_env.penalties import (
     UNSTABLE_PENALTY,
     PenaltyResult,
     check_backend,
+    checked_frequencies,
     scored_road_set,
     scored_window,
 )
@@ -269,10 +270,7 @@ class TyreForceFrequencyPenalty:
     def __init__(self, car: QuarterCar,
                  frequencies_hz: tuple[float, ...] = DEFAULT_FREQUENCIES_HZ,
                  use_phase: bool = True, plant_car: QuarterCar | None = None) -> None:
-        freqs = np.asarray(frequencies_hz, dtype=float).reshape(-1)
-        if freqs.size == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0):
-            raise ValueError(f"frequencies_hz must be positive and finite, "
-                             f"got {frequencies_hz!r}")
+        freqs = checked_frequencies(frequencies_hz)
         self.frequencies_hz = freqs
         self.use_phase = bool(use_phase)
         self.plant = quarter_car_model(car if plant_car is None else plant_car, "both")
