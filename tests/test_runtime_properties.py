@@ -150,15 +150,21 @@ def _finite_run(recoverer: StreamingRecoverer) -> None:
 @FAST
 @given(path=st.sampled_from(GAIN_PATHS), value=json_values)
 def test_gain_files(tmp_path_factory, path, value):
-    data = _replaced(GAIN_FILE.to_dict(), path, value)
+    check_hostile_gain_file(tmp_path_factory, GAIN_FILE, path, value)
+
+
+def check_hostile_gain_file(tmp_path_factory, gain_file: GainFile, path, value) -> None:
+    """``gain_file`` with ``value`` at ``path`` is refused naming the file, or runs to
+    finite rows."""
+    data = _replaced(gain_file.to_dict(), path, value)
     target = tmp_path_factory.mktemp("gain") / "gains.json"
     target.write_text(json.dumps(data, allow_nan=True))
     try:
-        gain_file = read_gain_file(target)
+        edited = read_gain_file(target)
     except ValueError as error:
         assert str(error).startswith(f"{target}: ")
         return
-    _finite_run(StreamingRecoverer(gain_file))
+    _finite_run(StreamingRecoverer(edited))
 
 
 def _state() -> dict:
@@ -176,11 +182,17 @@ state_values = st.one_of(json_values, st.floats(-1e12, 1e12), st.sampled_from(
 @FAST
 @given(path=st.sampled_from(STATE_PATHS), value=state_values)
 def test_state_files(tmp_path_factory, path, value):
-    state = _replaced(STATE, path, value)
+    check_hostile_state(tmp_path_factory, GAIN_FILE, STATE, path, value)
+
+
+def check_hostile_state(tmp_path_factory, gain_file: GainFile, state: dict, path,
+                        value) -> None:
+    """``state`` of ``gain_file`` with ``value`` at ``path`` is refused naming the file, or
+    resumes to finite rows."""
     target = tmp_path_factory.mktemp("state") / "state.json"
-    target.write_text(json.dumps(state, allow_nan=True))
+    target.write_text(json.dumps(_replaced(state, path, value), allow_nan=True))
     try:
-        recoverer = StreamingRecoverer.from_state(GAIN_FILE, target)
+        recoverer = StreamingRecoverer.from_state(gain_file, target)
     except ValueError as error:
         assert str(error).startswith(f"{target}: ")
         return

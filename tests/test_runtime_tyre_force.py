@@ -176,15 +176,7 @@ TYRE_FILE = GainFile.create_tyre_force(road_env.THESIS_CAR, properties.FS, RECOV
 @given(path=st.sampled_from(list(properties._paths(TYRE_FILE.to_dict()))[1:]),
        value=properties.json_values)
 def test_hostile_tyre_force_gain_files(tmp_path_factory, path, value):
-    data = properties._replaced(TYRE_FILE.to_dict(), path, value)
-    target = tmp_path_factory.mktemp("gain") / "gains.json"
-    target.write_text(json.dumps(data, allow_nan=True))
-    try:
-        gain_file = read_gain_file(target)
-    except ValueError as error:
-        assert str(error).startswith(f"{target}: ")
-        return
-    properties._finite_run(StreamingRecoverer(gain_file))
+    properties.check_hostile_gain_file(tmp_path_factory, TYRE_FILE, path, value)
 
 
 def _tyre_state() -> dict:
@@ -200,12 +192,4 @@ TYRE_STATE = _tyre_state()
 @given(path=st.sampled_from(list(properties._paths(TYRE_STATE))[1:]),
        value=properties.state_values)
 def test_hostile_tyre_force_states(tmp_path_factory, path, value):
-    state = properties._replaced(TYRE_STATE, path, value)
-    target = tmp_path_factory.mktemp("state") / "state.json"
-    target.write_text(json.dumps(state, allow_nan=True))
-    try:
-        recoverer = StreamingRecoverer.from_state(TYRE_FILE, target)
-    except ValueError as error:
-        assert str(error).startswith(f"{target}: ")
-        return
-    properties._finite_run(recoverer)
+    properties.check_hostile_state(tmp_path_factory, TYRE_FILE, TYRE_STATE, path, value)
