@@ -171,7 +171,8 @@ class AdaptiveTest:
         self.env = make_env(settings, self.duration)
         self.seeds = test_seeds(settings, n_drives)
 
-    def _score(self, drives: list[DriveResult], adaptive: bool) -> AdaptiveScore:
+    def score_drives(self, drives: list[DriveResult], adaptive: bool) -> AdaptiveScore:
+        """The score of the drives ``drives`` (one per seed of :attr:`seeds`, in order)."""
         penalties = np.concatenate([d.penalties for d in drives])
         rms = np.concatenate([d.relative_rms for d in drives])
         return AdaptiveScore(penalty=float(penalties.mean()),
@@ -182,7 +183,8 @@ class AdaptiveTest:
     def score_constant(self, gains: np.ndarray) -> AdaptiveScore:
         """Static physical gains ``[G, H...]`` held for every window of every drive."""
         gains = np.asarray(gains, dtype=float)
-        return self._score([self.env.evaluate_constant(gains, s) for s in self.seeds], False)
+        return self.score_drives([self.env.evaluate_constant(gains, s) for s in self.seeds],
+                                 False)
 
     def score_policy(self, policy: MLPPolicy,
                      initial_gains: np.ndarray | None = None) -> AdaptiveScore:
@@ -192,8 +194,8 @@ class AdaptiveTest:
         the lead-in window, as the runtime starts from the gain file's gains.
         """
         act = policy_callable(policy, self.env)
-        return self._score([self.env.run_policy(act, s, initial_gains) for s in self.seeds],
-                           True)
+        return self.score_drives([self.env.run_policy(act, s, initial_gains)
+                                  for s in self.seeds], True)
 
     def oracle_grid(self, base: np.ndarray, per_axis: int | None = None,
                     decades: float = ORACLE_DECADES) -> np.ndarray:
@@ -227,20 +229,21 @@ class AdaptiveTest:
         than ``base`` held constant. A grid point that is unstable scores no window.
         """
         grid = self.oracle_grid(base, per_axis, decades)
-        drives = []
+        return self.score_drives([self.oracle_drive(grid, seed) for seed in self.seeds],
+                                 adaptive=True)
+
+    def oracle_drive(self, grid: np.ndarray, seed: int) -> DriveResult:
+        """One drive of :meth:`score_oracle`: each window the grid gains best on it."""
         n = self.env.n_windows
-        for seed in self.seeds:
-            penalties = np.full((len(grid), n), np.inf)
-            rms = np.full((len(grid), n), np.inf)
-            for k, gains in enumerate(grid):
-                result = self.env.evaluate_constant(gains, seed)
-                if result.unstable:  # unstable gains: unstable from the first window
-                    continue
-                penalties[k] = result.penalties
-                rms[k] = result.relative_rms
-            best = np.argmin(penalties, axis=0)
-            window = np.arange(n)
-            drives.append(DriveResult(float(-penalties[best, window].sum()),
-                                      penalties[best, window], rms[best, window],
-                                      grid[best], False))
-        return self._score(drives, True)
+        penalties = np.full((len(grid), n), np.inf)
+        rms = np.full((len(grid), n), np.inf)
+        for k, gains in enumerate(grid):
+            result = self.env.evaluate_constant(gains, seed)
+            if result.unstable:  # unstable gains: unstable from the first window
+                continue
+            penalties[k] = result.penalties
+            rms[k] = result.relative_rms
+        best = np.argmin(penalties, axis=0)
+        window = np.arange(n)
+        return DriveResult(float(-penalties[best, window].sum()), penalties[best, window],
+                           rms[best, window], grid[best], False)

@@ -20,13 +20,14 @@ import multiprocessing
 import sys
 import time
 from collections.abc import Iterator, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from optimizers import _startup
+from optimizers import jobs as jobs_module
 from optimizers.adaptive import (
     DEFAULT_TEST_DRIVES,
     DEFAULT_TEST_DURATION_S,
@@ -111,6 +112,8 @@ examples:
                                                     H by GA then Nelder-Mead on the Bode-plot
                                                     penalty), scored on the same test drives
   python -m optimizers.compare --optimizers ga,cmaes --budget 500 --seeds 5
+  python -m optimizers.compare --jobs 1             every run in this process (default: one
+                                                    process per CPU, at most 8)
   python -m optimizers.compare --workers 2          populations evaluated in 2 processes
   python -m optimizers.compare --scheduler tcp://10.0.0.5:8786   on a Dask cluster
 """
@@ -172,17 +175,22 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
                    options: dict[str, dict] | None = None,
                    adaptive_test: tuple[int, float] = (DEFAULT_TEST_DRIVES,
                                                        DEFAULT_TEST_DURATION_S),
-                   reference: bool = True) -> Comparison:
+                   reference: bool = True, jobs: int = 1) -> Comparison:
     """Run every optimiser with every seed on the training problem and score it on the test.
 
     ``plan`` shows the progress (:func:`plan_comparison`; none by default);
     ``options`` maps an optimiser's name to keyword options of its class;
     ``adaptive_test`` is ``(drives, seconds each)`` of the held-out changing drives on
     which static gains (held constant) and policies (adapting) are scored as well;
-    ``reference`` adds the Kalman smoother's row, scored on the same test drives.
+    ``reference`` adds the Kalman smoother's row, scored on the same test drives;
+    ``jobs`` > 1 (without ``executor``) runs the runs and the scores in that many local
+    processes (:mod:`optimizers.jobs`), with the same results.
     """
     options = options or {}
     plan = plan or Plan([], quiet=True)
+    if jobs > 1 and executor is None:
+        return _run_in_processes(settings, names, budget, seeds, plan, options,
+                                 adaptive_test, reference, jobs)
     problem = build_problem(settings)
     scorer = TestScorer(settings)
     started = time.perf_counter()
@@ -254,6 +262,103 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
         with plan.stage("kalman reference", "kalman smoother on the test drives"):
             kalman = kalman_reference(scorer)
     return Comparison(settings, budget, tuple(seeds), runs, time.perf_counter() - started,
+                      (adaptive.n_drives, adaptive.duration), kalman, oracle)
+
+
+def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: int,
+                      seeds: Sequence[int], plan: Plan, options: dict[str, dict],
+                      adaptive_test: tuple[int, float], reference: bool,
+                      jobs: int) -> Comparison:
+    """:func:`run_comparison` with its runs and scores as tasks of ``jobs`` processes.
+
+    The longest runs (the policies' trainings) go first, so the processes end together;
+    each finished task is one progress line, its seconds those it took in its process.
+    """
+    started = time.perf_counter()
+    problem = build_problem(settings)  # for the bound marks, here
+    adaptive = AdaptiveTest(settings, *adaptive_test)
+    order = sorted(((name, seed) for name in names for seed in seeds),
+                   key=lambda run: -registry.create(run[0], **options.get(run[0], {}))
+                   .training_steps())
+    runs: dict[tuple[str, int], Run] = {}
+    best = math.inf
+    plan.progress.status(f"{len(order)} runs in {jobs} processes")
+    with jobs_module.open_pool(jobs, settings) as pool:
+        pending = {pool.submit(jobs_module.run_optimizer, settings, name, seed, budget,
+                               options.get(name, {})): (name, seed) for name, seed in order}
+        for future in as_completed(pending):
+            name, seed = pending[future]
+            result, test, seconds = future.result()
+            runs[name, seed] = Run(result, test, bounds=bound_marks(problem, result.gains))
+            best = min(best, result.penalty)
+            plan.record(run_kind(name), f"{name} seed {seed}: training penalty "
+                        f"{result.penalty:.6g}, test {test.penalty:.6g} (best so far "
+                        f"{best:.6g})", seconds)
+            plan.progress.status(f"{len(runs)} of {len(order)} runs done")
+        # The changing drives: each distinct static gains once, every policy, the Kalman
+        # smoother's row beside them; then the oracle about the best static gains.
+        tasks: dict[Future, tuple[str, object]] = {}
+        constant_keys: dict[tuple[float, ...], str] = {}
+        for (name, seed), run in sorted(runs.items(), key=lambda item: names.index(
+                item[0][0])):
+            key = tuple(np.asarray(run.result.gains, dtype=float).tolist())
+            if key in constant_keys:
+                plan.drop("adaptive constant")
+            else:
+                constant_keys[key] = f"{name} seed {seed}"
+                tasks[pool.submit(jobs_module.score_constant, settings, adaptive_test,
+                                  run.result.gains)] = ("constant", key)
+            if run.result.is_policy:
+                tasks[pool.submit(jobs_module.score_policy, settings, adaptive_test,
+                                  run.result.policy, run.result.gains)] = ("policy",
+                                                                          (name, seed))
+        if reference:
+            tasks[pool.submit(jobs_module.score_kalman, settings)] = ("kalman", None)
+        constant: dict[tuple[float, ...], AdaptiveScore] = {}
+        policy: dict[tuple[str, int], AdaptiveScore] = {}
+        kalman = None
+        for future in as_completed(tasks):
+            kind, key = tasks[future]
+            value, seconds = future.result()
+            if kind == "constant":
+                constant[key] = value
+                plan.record("adaptive constant", f"changing drives: {constant_keys[key]}, "
+                            f"gains held", seconds)
+            elif kind == "policy":
+                policy[key] = value
+                plan.record("adaptive policy", f"changing drives: {key[0]} seed {key[1]}, "
+                            f"adapting", seconds)
+            else:
+                kalman = value
+                plan.record("kalman reference", "kalman smoother on the test drives",
+                            seconds)
+        by_name: dict[str, list[Run]] = {name: [] for name in names}
+        for name in names:
+            for seed in seeds:
+                run = runs[name, seed]
+                held = constant[tuple(np.asarray(run.result.gains, dtype=float).tolist())]
+                by_name[name].append(
+                    Run(run.result, run.test, policy[name, seed], held, run.bounds)
+                    if run.result.is_policy else Run(run.result, run.test, held,
+                                                     bounds=run.bounds))
+        oracle = None
+        static = [n for n, name_runs in by_name.items() if not name_runs[0].result.is_policy]
+        if static:
+            best_static = min(static, key=lambda n: np.mean([r.adaptive.penalty
+                                                              for r in by_name[n]]))
+            base = min(by_name[best_static], key=lambda r: r.adaptive.penalty).result.gains
+            grid = adaptive.oracle_grid(base)
+            plan.progress.status("changing drives: hindsight-best grid gains per window")
+            oracle_started = time.perf_counter()
+            drives = list(pool.map(jobs_module.score_oracle_drive,
+                                   *zip(*[(settings, adaptive_test, grid, seed)
+                                          for seed in adaptive.seeds], strict=True)))
+            score = adaptive.score_drives([d for d, _ in drives], adaptive=True)
+            oracle = OracleScore(score, base, len(grid), time.perf_counter() - oracle_started)
+            plan.record("adaptive oracle", f"oracle: {oracle.grid_size} grid gains about "
+                        f"{best_static}'s in {oracle.seconds:.1f} s, window penalty "
+                        f"{score.penalty:.4g}", sum(s for _, s in drives))
+    return Comparison(settings, budget, tuple(seeds), by_name, time.perf_counter() - started,
                       (adaptive.n_drives, adaptive.duration), kalman, oracle)
 
 
@@ -438,9 +543,15 @@ def build_parser() -> argparse.ArgumentParser:
              "FILE-stem.static.json")
     parallel = parser.add_mutually_exclusive_group()
     parallel.add_argument(
+        "--jobs", type=_positive, default=None, metavar="N",
+        help="run the optimiser runs and the scores side by side in N local processes "
+             f"(default: the CPUs this process may use, at most {jobs_module.MAX_DEFAULT_JOBS};"
+             " 1: all in this process, with progress inside each run); results are the "
+             "same either way")
+    parallel.add_argument(
         "--workers", type=int, default=0, metavar="N",
-        help="evaluate populations in N local processes (default 0: in this process); "
-             "results are the same either way")
+        help="instead of --jobs, evaluate each run's populations in N local processes "
+             "(default 0: in this process); results are the same either way")
     parallel.add_argument(
         "--scheduler", default=None, metavar="ADDRESS",
         help="evaluate populations on a Dask distributed cluster, e.g. tcp://host:8786 "
@@ -489,6 +600,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                      f"train on drives with every observer gain free; leave them out of "
                      f"--optimizers")
     options = _options(args.options)
+    populations_elsewhere = args.workers > 0 or args.scheduler
+    jobs = 1 if populations_elsewhere else (args.jobs or jobs_module.default_jobs())
     if args.quick:  # the quick defaults, under anything --set says
         options = {name: QUICK_OPTIONS.get(name, {}) | options.get(name, {})
                    for name in {*QUICK_OPTIONS, *options}}
@@ -501,7 +614,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                quiet=args.quiet)
         with plan, open_executor(args.workers, args.scheduler, settings) as executor:
             comparison = run_comparison(settings, names, budget, seeds, executor, plan,
-                                        options, adaptive_test)
+                                        options, adaptive_test, jobs=jobs)
             written = write_report(comparison, args.out, plan)
     if not args.quiet:
         print(format_table(comparison))

@@ -382,6 +382,23 @@ class Plan:
             self.progress.estimate(self._finished, self._finished + self._remaining())
             self.progress.line(stage.result_message or message)
 
+    def record(self, kind: str, message: str, seconds: float) -> None:
+        """The next planned stage of ``kind`` ran elsewhere (another process) and took
+        ``seconds``: counted as done and corrected like a stage run here, ``message`` its
+        line.
+
+        With stages running side by side the seconds done pass the wall seconds, so the
+        fraction and the ETA (seconds done per wall second) stay true.
+        """
+        left = self._planned.get(kind, [])
+        estimate = left.pop(0) if left else 0.0
+        spent = max(float(seconds), 0.0)
+        self._measured[kind] = self._measured.get(kind, 0.0) + spent
+        self._estimated[kind] = self._estimated.get(kind, 0.0) + estimate
+        self._finished += spent
+        self.progress.estimate(self._finished, self._finished + self._remaining())
+        self.progress.line(message)
+
     def count(self, seconds: float) -> None:
         """Count ``seconds`` of work done outside any stage (a setup) as done."""
         self._finished += max(float(seconds), 0.0)

@@ -21,8 +21,8 @@ from road_env.policy import DenseLayer, MLPPolicy
 from road_env.runtime import StreamingRecoverer
 
 ROOT = Path(__file__).resolve().parents[1]
-FLAGS = ("--optimizers", "--budget", "--seeds", "--quick", "--out", "--export", "--workers",
-         "--scheduler", "--quiet", "--sensors", "--penalty", "--fix", "--help")
+FLAGS = ("--optimizers", "--budget", "--seeds", "--quick", "--out", "--export", "--jobs",
+         "--workers", "--scheduler", "--quiet", "--sensors", "--penalty", "--fix", "--help")
 PNG = b"\x89PNG\r\n\x1a\n"
 #: The command's default problem: the sprung accelerometer alone.
 QUICK = QUICK_SETTINGS.with_(sensors="sprung")

@@ -84,6 +84,7 @@ def command_runs(tmp_path, *extra):
 
 
 def test_the_command_gives_the_same_table_with_workers_and_on_dask(tmp_path, dask_cluster):
-    serial = command_runs(tmp_path)
+    serial = command_runs(tmp_path, "--jobs", "1")
+    assert command_runs(tmp_path, "--jobs", "2") == serial
     assert command_runs(tmp_path, "--workers", "2") == serial
     assert command_runs(tmp_path, "--scheduler", dask_cluster.scheduler_address) == serial

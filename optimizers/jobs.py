@@ -1,0 +1,113 @@
+"""A comparison's independent pieces of work, as tasks for local processes (``--jobs``).
+
+Every optimiser run (one optimiser, one seed) depends only on the problem's settings, its
+budget, seed and options; so does every score on the held-out changing drives, drive by
+drive. Each task here is a module-level function of those picklable values that builds
+what it needs in the process it runs in, once per process (the training penalty, the
+test scorer, the changing drives' environment), and returns its result with the seconds
+it took, for the progress. Results are those of the serial run, whatever the number of
+processes and the order in which they finish (``tests/test_optimizers_jobs.py``).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from optimizers.adaptive import AdaptiveScore, AdaptiveTest
+from optimizers.base import Problem, Result
+from optimizers.problem import ProblemSettings, TestScore, TestScorer, build_problem, warm_up
+from optimizers.registry import registry
+from road_env.envs import DriveResult
+
+__all__ = ["MAX_DEFAULT_JOBS", "default_jobs", "open_pool", "run_optimizer", "score_constant",
+           "score_kalman", "score_oracle_drive", "score_policy"]
+
+#: At most this many processes by default: each imports torch (~0.3 GB), and a comparison
+#: has a few dozen tasks.
+MAX_DEFAULT_JOBS = 8
+
+
+def default_jobs() -> int:
+    """The CPUs this process may run on (at most :data:`MAX_DEFAULT_JOBS`)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, MAX_DEFAULT_JOBS))
+
+
+def open_pool(jobs: int, settings: ProblemSettings) -> ProcessPoolExecutor:
+    """``jobs`` spawned processes, each with one BLAS thread and the training penalty built.
+
+    spawn, not fork: the parent runs threads (the progress heartbeat, BLAS pools).
+    """
+    context = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(jobs, mp_context=context, initializer=warm_up,
+                               initargs=(settings,))
+
+
+@lru_cache(maxsize=4)
+def _problem(settings: ProblemSettings) -> Problem:
+    return build_problem(settings)
+
+
+@lru_cache(maxsize=4)
+def _scorer(settings: ProblemSettings) -> TestScorer:
+    return TestScorer(settings)
+
+
+@lru_cache(maxsize=4)
+def _adaptive(settings: ProblemSettings, drives: int, duration: float) -> AdaptiveTest:
+    return AdaptiveTest(settings, drives, duration)
+
+
+def run_optimizer(settings: ProblemSettings, name: str, seed: int, budget: int,
+                  options: dict) -> tuple[Result, TestScore, float]:
+    """One run of optimiser ``name`` with ``seed`` on the training problem, its static
+    gains' score on the held-out test drives, and the seconds both took."""
+    started = time.perf_counter()
+    optimizer = registry.create(name, **options)
+    result = optimizer.optimize(_problem(settings), budget, seed)
+    test = _scorer(settings).score(result.gains)
+    return result, test, time.perf_counter() - started
+
+
+def score_constant(settings: ProblemSettings, adaptive_test: tuple[int, float],
+                   gains: np.ndarray) -> tuple[AdaptiveScore, float]:
+    """Static gains held on the held-out changing drives, and seconds."""
+    started = time.perf_counter()
+    score = _adaptive(settings, *adaptive_test).score_constant(gains)
+    return score, time.perf_counter() - started
+
+
+def score_policy(settings: ProblemSettings, adaptive_test: tuple[int, float], policy: Any,
+                 initial_gains: np.ndarray) -> tuple[AdaptiveScore, float]:
+    """A policy adapting on the held-out changing drives, and seconds."""
+    started = time.perf_counter()
+    score = _adaptive(settings, *adaptive_test).score_policy(policy, initial_gains)
+    return score, time.perf_counter() - started
+
+
+def score_oracle_drive(settings: ProblemSettings, adaptive_test: tuple[int, float],
+                       grid: np.ndarray, seed: int) -> tuple[DriveResult, float]:
+    """One changing drive of the hindsight oracle
+    (:meth:`optimizers.adaptive.AdaptiveTest.oracle_drive`), and seconds."""
+    started = time.perf_counter()
+    drive = _adaptive(settings, *adaptive_test).oracle_drive(grid, seed)
+    return drive, time.perf_counter() - started
+
+
+def score_kalman(settings: ProblemSettings) -> tuple[Any, float]:
+    """The Kalman smoother's reference row on the test drives, and seconds."""
+    from optimizers.reference import kalman_reference
+
+    started = time.perf_counter()
+    reference = kalman_reference(_scorer(settings))
+    return reference, time.perf_counter() - started

@@ -1,0 +1,61 @@
+"""``--jobs``: runs and scores in local processes give the serial comparison, and progress."""
+
+import io
+
+import numpy as np
+import pytest
+from optimizer_helpers import SMALL
+
+from optimizers.compare import run_comparison
+from road_env.progress import Plan
+
+NAMES = ["random", "schedule"]  # a static optimiser and a policy
+OPTIONS = {"schedule": {"n_speeds": 1, "cell_drives": 2, "cell_s": 4.0, "cell_budget": 6}}
+ADAPTIVE_TEST = (2, 6.0)
+
+
+def compare(jobs, plan=None):
+    return run_comparison(SMALL.with_(sensors="sprung"), NAMES, 12, [0, 1], plan=plan,
+                          options=OPTIONS, adaptive_test=ADAPTIVE_TEST, jobs=jobs)
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return compare(1)
+
+
+def test_processes_give_the_serial_comparison(serial):
+    log = io.StringIO()
+    with Plan([], stream=log, terminal=False) as plan:
+        parallel = compare(2, plan)
+    for name in NAMES:
+        for a, b in zip(serial.runs[name], parallel.runs[name], strict=True):
+            assert a.result.seed == b.result.seed
+            np.testing.assert_array_equal(a.result.gains, b.result.gains)
+            np.testing.assert_array_equal(a.result.history, b.result.history)
+            assert a.test.penalty == b.test.penalty
+            assert a.adaptive.penalty == b.adaptive.penalty
+            assert a.bounds == b.bounds
+    policy = parallel.runs["schedule"][0]
+    assert policy.result.is_policy and policy.adaptive.adaptive
+    assert policy.adaptive_constant.penalty == serial.runs["schedule"][0].adaptive_constant.penalty
+    assert parallel.oracle.score.penalty == serial.oracle.score.penalty
+    np.testing.assert_array_equal(parallel.oracle.base, serial.oracle.base)
+    assert parallel.reference.penalty == serial.reference.penalty
+    # One progress line per finished run and score, whatever order they finished in.
+    lines = log.getvalue()
+    for name in NAMES:
+        for seed in (0, 1):
+            assert f"{name} seed {seed}: training penalty" in lines
+    assert "changing drives: schedule seed 1, adapting" in lines and "oracle:" in lines
+
+
+def test_record_counts_work_done_elsewhere():
+    log = io.StringIO()
+    with Plan([("run", 2.0), ("run", 2.0)], stream=log, terminal=False) as plan:
+        plan.record("run", "first: 0.5", 3.0)
+        # The kind's factor (3 s measured for 2 estimated) re-estimates the second.
+        assert plan.progress.fraction == pytest.approx(3.0 / 6.0)
+        plan.record("run", "second: 0.4", 1.0)
+        assert plan.progress.fraction == 1.0
+    assert log.getvalue().splitlines()[0].endswith("first: 0.5")
