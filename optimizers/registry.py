@@ -66,12 +66,17 @@ class Registry:
         if not isinstance(name, str) or not _NAME.match(name):
             raise ValueError(f"optimiser name must be lower case letters, digits and '+._-', "
                              f"got {name!r}")
-        self._load()
 
         def decorator(cls: OptimizerClass) -> OptimizerClass:
             if not (isinstance(cls, type) and issubclass(cls, Optimizer)):
                 raise ValueError(f"only Optimizer subclasses can be registered, got {cls!r} "
                                  f"for {name!r}")
+            if not self._is_builtin(cls):
+                # The built-ins first, so that a user's class cannot take their names. Not
+                # for a built-in itself: importing one plug-in module directly
+                # (``from optimizers.nelder_mead import NelderMead``) would import the
+                # others, which import it, half made.
+                self._load()
             if name in self._classes:
                 raise ValueError(f"optimiser name {name!r} is already registered to "
                                  f"{self._classes[name].__module__}."
@@ -81,6 +86,10 @@ class Registry:
             return cls
 
         return decorator
+
+    def _is_builtin(self, cls: type) -> bool:
+        package = (self._builtins or "").rpartition(".")[0]
+        return bool(package) and cls.__module__.startswith(package + ".")
 
     def unregister(self, name: str) -> None:
         """Remove a registration (for tests and interactive sessions)."""

@@ -1,5 +1,9 @@
 """The registry and the plug-in interface: Problem, Optimizer, Result."""
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from optimizer_helpers import TARGET, log_sphere
@@ -133,3 +137,16 @@ def test_result_history_and_evaluations_to_reach():
     assert result.evaluations_to_reach(-1.0) is None
     assert result.policy is None and not result.is_policy
     assert result.penalty == values.min()
+
+
+@pytest.mark.parametrize("module", ["optimizers.nelder_mead", "optimizers.schedule",
+                                    "optimizers.rl", "optimizers.ga_nelder_mead"])
+def test_a_plug_in_module_imports_first_in_a_fresh_interpreter(module):
+    """Importing one built-in module before anything else registers every built-in in
+    their order (it once failed: a circular import of a half-made module)."""
+    code = (f"import {module}; from optimizers import registry; "
+            f"print(','.join(registry.names()))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == [",".join(registry.names())]
