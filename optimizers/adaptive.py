@@ -29,11 +29,13 @@ from road_env.policy import MLPPolicy
 
 __all__ = [
     "ORACLE_DECADES",
+    "ORACLE_MERGE",
     "ORACLE_PER_AXIS",
     "AdaptiveScore",
     "AdaptiveTest",
     "make_env",
     "policy_callable",
+    "policy_gain_sets",
     "test_seeds",
     "training_seed",
 ]
@@ -48,6 +50,21 @@ _TEST_WORD = 0xADA7
 #: side (5 x 5 for (G, H): steps of 0.75 decade; 3 x 3 x 3 for three gains).
 ORACLE_PER_AXIS = 5
 ORACLE_DECADES = 1.5
+#: Extra oracle gains this close (max-norm, unit box) to one counted already are not added:
+#: the schedules of several seeds share nearly equal cells.
+ORACLE_MERGE = 0.01
+
+
+def policy_gain_sets(policy: object) -> np.ndarray:
+    """The physical gain sets a policy chooses among, ``(k, d)``: a schedule's cells, a
+    selection policy's choices; none (``(0, d)`` or empty) for a continuous policy."""
+    bounds = getattr(policy, "bounds", None)
+    table = getattr(policy, "table", None)
+    if table is None:
+        table = getattr(policy, "choices", None)
+    if bounds is None or table is None:
+        return np.empty((0, 0))
+    return bounds.to_physical(np.asarray(table, dtype=float).reshape(-1, bounds.dimension))
 
 
 def make_env(settings: ProblemSettings, duration: float | None = None,
@@ -198,11 +215,14 @@ class AdaptiveTest:
                                   for s in self.seeds], True)
 
     def oracle_grid(self, base: np.ndarray, per_axis: int | None = None,
-                    decades: float = ORACLE_DECADES) -> np.ndarray:
+                    decades: float = ORACLE_DECADES,
+                    extra: np.ndarray | None = None) -> np.ndarray:
         """Physical gains of a log grid about ``base``, ``(per_axis ** d, d)``: each gain
         from ``base / 10**decades`` to ``base * 10**decades`` (clipped into the box), with
         ``base`` itself at the centre (``per_axis`` odd; :data:`ORACLE_PER_AXIS` for two
-        gains, 3 for three by default)."""
+        gains, 3 for three by default); with ``extra`` physical gains (the gain sets the
+        policies choose among, :func:`policy_gain_sets`) besides, those within
+        :data:`ORACLE_MERGE` of the unit box of another counted once."""
         base = np.asarray(base, dtype=float).reshape(-1)
         d = self.env.bounds.dimension
         per_axis = (ORACLE_PER_AXIS if d <= 2 else 3) if per_axis is None else per_axis
@@ -214,10 +234,19 @@ class AdaptiveTest:
         axes = [b * steps for b in base]
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, d)
         low, high = self.env.bounds.lower, self.env.bounds.upper
-        return np.unique(np.clip(grid, low, high), axis=0)
+        grid = np.unique(np.clip(grid, low, high), axis=0)
+        if extra is None or len(extra) == 0:
+            return grid
+        bounds = self.env.bounds
+        kept = list(bounds.to_unit(grid))
+        for unit in bounds.to_unit(np.asarray(extra, dtype=float).reshape(-1, d)):
+            if min(np.abs(np.asarray(kept) - unit).max(axis=1)) > ORACLE_MERGE:
+                kept.append(unit)
+        return bounds.to_physical(np.array(kept))
 
     def score_oracle(self, base: np.ndarray, per_axis: int | None = None,
-                     decades: float = ORACLE_DECADES) -> AdaptiveScore:
+                     decades: float = ORACLE_DECADES,
+                     extra: np.ndarray | None = None) -> AdaptiveScore:
         """Hindsight-best grid gains per window: the reach of adapting on these drives.
 
         Every gain of :meth:`oracle_grid` about ``base`` (the best static gains, say) drives
@@ -228,7 +257,7 @@ class AdaptiveTest:
         could reach, not a policy. ``base`` is in the grid, so the oracle is never worse
         than ``base`` held constant. A grid point that is unstable scores no window.
         """
-        grid = self.oracle_grid(base, per_axis, decades)
+        grid = self.oracle_grid(base, per_axis, decades, extra)
         return self.score_drives([self.oracle_drive(grid, seed) for seed in self.seeds],
                                  adaptive=True)
 

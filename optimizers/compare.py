@@ -33,6 +33,7 @@ from optimizers.adaptive import (
     DEFAULT_TEST_DURATION_S,
     AdaptiveScore,
     AdaptiveTest,
+    policy_gain_sets,
 )
 from optimizers.base import Problem, Result
 from optimizers.binding import binding_bounds, on_bounds
@@ -249,12 +250,14 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
         best_static = min(static, key=lambda n: np.mean([r.adaptive.penalty
                                                           for r in runs[n]]))
         base = min(runs[best_static], key=lambda r: r.adaptive.penalty).result.gains
+        extra = policies_gain_sets(runs)
         with plan.stage("adaptive oracle", "changing drives: hindsight-best grid gains "
                                            "per window") as stage:
             oracle_started = time.perf_counter()
-            oracle = OracleScore(adaptive.score_oracle(base), base,
-                                 len(adaptive.oracle_grid(base)),
-                                 time.perf_counter() - oracle_started)
+            grid = adaptive.oracle_grid(base, extra=extra)
+            oracle = OracleScore(adaptive.score_oracle(base, extra=extra), base,
+                                 len(grid), time.perf_counter() - oracle_started,
+                                 len(grid) - len(adaptive.oracle_grid(base)))
             stage.done(f"oracle: {oracle.grid_size} grid gains about {best_static}'s in "
                        f"{oracle.seconds:.1f} s, window penalty {oracle.score.penalty:.4g}")
     kalman = None
@@ -347,19 +350,29 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
             best_static = min(static, key=lambda n: np.mean([r.adaptive.penalty
                                                               for r in by_name[n]]))
             base = min(by_name[best_static], key=lambda r: r.adaptive.penalty).result.gains
-            grid = adaptive.oracle_grid(base)
+            grid = adaptive.oracle_grid(base, extra=policies_gain_sets(by_name))
             plan.progress.status("changing drives: hindsight-best grid gains per window")
             oracle_started = time.perf_counter()
             drives = list(pool.map(jobs_module.score_oracle_drive,
                                    *zip(*[(settings, adaptive_test, grid, seed)
                                           for seed in adaptive.seeds], strict=True)))
             score = adaptive.score_drives([d for d, _ in drives], adaptive=True)
-            oracle = OracleScore(score, base, len(grid), time.perf_counter() - oracle_started)
+            oracle = OracleScore(score, base, len(grid), time.perf_counter() - oracle_started,
+                                 len(grid) - len(adaptive.oracle_grid(base)))
             plan.record("adaptive oracle", f"oracle: {oracle.grid_size} grid gains about "
                         f"{best_static}'s in {oracle.seconds:.1f} s, window penalty "
                         f"{score.penalty:.4g}", sum(s for _, s in drives))
     return Comparison(settings, budget, tuple(seeds), by_name, time.perf_counter() - started,
                       (adaptive.n_drives, adaptive.duration), kalman, oracle)
+
+
+def policies_gain_sets(runs: dict[str, list[Run]]) -> np.ndarray:
+    """Every gain set the runs' policies choose among (schedules' cells, selection
+    policies' choices), for the oracle: it then bounds those policies' choices too."""
+    sets = [policy_gain_sets(run.result.policy) for name_runs in runs.values()
+            for run in name_runs if run.result.is_policy]
+    sets = [s for s in sets if s.size]
+    return np.vstack(sets) if sets else np.empty((0, 0))
 
 
 def bound_marks(problem: Problem, gains: np.ndarray) -> str:

@@ -59,6 +59,8 @@ class OracleScore:
     grid_size: int
     #: Seconds it took (every grid gain over every drive).
     seconds: float
+    #: Of ``grid_size``, the gain sets of the policies (their cells or choices).
+    policy_sets: int = 0
 
 
 @dataclass

@@ -48,15 +48,28 @@ import numpy as np
 
 from optimizers.adaptive import make_env, policy_callable, training_seed
 from optimizers.base import BudgetExhausted, Optimizer, Problem
+from optimizers.behaviour_cloning import clone_into_actor, nearest_choice, teacher_dataset
 from optimizers.nelder_mead import NelderMead, nelder_mead
 from optimizers.problem import TrainingObjective
 from optimizers.registry import registry
+from optimizers.schedule import GainSchedule
 from road_env.policy import DenseLayer, MLPPolicy
 
 __all__ = ["DEFAULT_TIMESTEPS", "PPOAdaptiveGain", "export_policy"]
 
 #: Training windows per run in a default comparison (see the module docstring).
 DEFAULT_TIMESTEPS = 8192
+#: Policies the actor can be cloned from before PPO (None: from scratch).
+TEACHERS = ("schedule", None)
+#: Domain-separation words of the teacher's and the validation drives' seeds.
+_TEACHER_WORD = 0x7EAC
+_VALIDATION_WORD = 0x7A1D
+
+
+def drive_seeds(settings: Any, seed: int, word: int, n: int) -> list[int]:
+    """``n`` drive seeds of a run's own purpose ``word``, from the settings' training seed."""
+    words = np.random.SeedSequence([settings.train_seed, seed, word]).generate_state(n)
+    return [int(w) for w in words]
 
 
 def _torch_activation_name(module: Any) -> str:
@@ -72,7 +85,7 @@ def _torch_activation_name(module: Any) -> str:
 
 def export_policy(model: Any, vec_normalize: Any, env: Any,
                   output_offset: np.ndarray | None = None,
-                  output_scale: float = 1.0) -> MLPPolicy:
+                  output_scale: float = 1.0, choices: np.ndarray | None = None) -> MLPPolicy:
     """The deterministic actor of a trained PPO model as a numpy :class:`MLPPolicy`.
 
     ``policy_net``'s Linear layers become DenseLayers with the activation that follows
@@ -80,7 +93,9 @@ def export_policy(model: Any, vec_normalize: Any, env: Any,
     ``model.predict(obs, deterministic=True)`` clips the Gaussian mean. With a
     ``VecNormalize`` its observation mean, ``sqrt(var + epsilon)`` and ``clip_obs`` become
     the policy's normalisation. ``output_offset`` and ``output_scale``: the actor corrects
-    base gains (:class:`AboutBase`).
+    base gains (:class:`AboutBase`). ``choices``: the actor is categorical over these
+    unit-box gain sets (:class:`SelectGains`), exported as ``output="select"``, the
+    most likely choice (``model.predict(obs, deterministic=True)``).
     """
     import torch
 
@@ -100,15 +115,16 @@ def export_policy(model: Any, vec_normalize: Any, env: Any,
                              head.bias.detach().cpu().numpy().astype(float), "identity"))
     n = env.observation_space.shape[0]
     if vec_normalize is not None and vec_normalize.norm_obs:
-        mean = np.asarray(vec_normalize.obs_rms.mean, dtype=float)
-        std = np.sqrt(np.asarray(vec_normalize.obs_rms.var, dtype=float)
+        mean = np.array(vec_normalize.obs_rms.mean, dtype=float)  # copies: training goes on
+        std = np.sqrt(np.array(vec_normalize.obs_rms.var, dtype=float)
                       + vec_normalize.epsilon)
         clip: float | None = float(vec_normalize.clip_obs)
     else:
         mean, std, clip = np.zeros(n), np.ones(n), None
     return MLPPolicy(features=env.feature_spec, bounds=env.bounds, layers=tuple(layers),
-                     input_mean=mean, input_std=std, window_s=env.window_s, output="clip",
-                     input_clip=clip, output_offset=output_offset, output_scale=output_scale)
+                     input_mean=mean, input_std=std, window_s=env.window_s,
+                     output="clip" if choices is None else "select", input_clip=clip,
+                     output_offset=output_offset, output_scale=output_scale, choices=choices)
 
 
 class AboutBase:
@@ -128,6 +144,36 @@ class AboutBase:
                                1.0).astype(np.float32)
 
         return _AboutBase(env)
+
+
+class SelectGains:
+    """Wrap an AdaptiveGain env so that an action is the index of one of ``choices``.
+
+    ``choices`` are gain sets in the unit box, ``(k, d)``: the action space becomes
+    ``Discrete(k)`` and action ``i`` sets the gains ``choices[i]``.
+    """
+
+    def __new__(cls, env: Any, choices: np.ndarray) -> Any:
+        import gymnasium as gym
+
+        table = np.asarray(choices, dtype=np.float32)
+
+        class _SelectGains(gym.ActionWrapper):
+            def __init__(self, inner: Any) -> None:
+                super().__init__(inner)
+                self.action_space = gym.spaces.Discrete(len(table))
+
+            def action(self, action: Any) -> np.ndarray:
+                return table[int(action)]
+
+        return _SelectGains(env)
+
+
+def teacher_choices(teacher: Any, base_unit: np.ndarray) -> np.ndarray:
+    """The distinct gain sets of a schedule's table, and the base gains, in the unit box."""
+    rows = np.vstack([np.asarray(teacher.table, dtype=float).reshape(-1, base_unit.size),
+                      base_unit[None, :]])
+    return np.unique(rows.astype(np.float32).astype(float), axis=0)
 
 
 class _GlobalRandomness:
@@ -189,11 +235,30 @@ class PPOAdaptiveGain(Optimizer):
     polish : bool
         Without ``residual``: spend the rest of the budget on a Nelder-Mead from the best
         typical gains, so the policy's static gains are tuned like any optimiser's.
+    teacher : {"schedule", None}
+        ``"schedule"`` (default): the whole budget goes to ``schedule`` (nelder-mead's base
+        gains, then static gains per road class and speed cell). The actor is categorical:
+        each window it chooses one of the schedule's gain sets or the base gains
+        (:class:`SelectGains`; exported as ``output="select"``). It is first fitted to the
+        schedule's choices on ``teacher_windows`` windows of training drives (behaviour
+        cloning, :mod:`optimizers.behaviour_cloning`), then PPO refines it on the window
+        reward. Of the cloned and the refined policy, the one with the lower mean window
+        penalty on ``validation_drives`` further training drives (never the test's) is the
+        result (``Result.info["validation"]``, with the teacher's own for reference). The
+        lead-in starts from the base gains.
+    teacher_windows, validation_drives : int
+        Windows the teacher drives for the cloning (1024: with 16 drives of 8 s the clone
+        agreed with the schedule on 72 % of other drives' windows, with 48 on all), and
+        drives of the choice.
+    clone_epochs, clone_smoothing
+        Passes of the cloning over the teacher's windows, and its label smoothing (the
+        probability the cloned actor keeps on the other choices: PPO's exploration).
     residual : float or None
-        With a number (default 0.5): first the whole budget goes to ``nelder-mead`` for the
+        Without a teacher. A number: first the whole budget goes to ``nelder-mead`` for the
         base gains; the policy then learns corrections of them within ``residual`` of the
         unit box (:class:`AboutBase`; exported as ``output_offset``, ``output_scale``), and
-        its lead-in starts from them. None: the policy chooses gains in the whole box.
+        its lead-in starts from them. None (default): the policy chooses gains in the whole
+        box.
     """
 
     trains_policy = True
@@ -204,16 +269,29 @@ class PPOAdaptiveGain(Optimizer):
                  net_arch: Sequence[int] = (32, 32), log_std_init: float = -1.0,
                  normalize: bool = True, typical_drives: int = 4,
                  episode_s: float | None = None, polish: bool = True,
-                 residual: float | None = 0.5) -> None:
+                 teacher: str | None = "schedule", teacher_windows: int = 1024,
+                 validation_drives: int = 8, clone_epochs: int = 300,
+                 clone_smoothing: float = 0.1, residual: float | None = None) -> None:
         super().__init__(timesteps=timesteps, n_steps=n_steps, batch_size=batch_size,
                          n_epochs=n_epochs, learning_rate=learning_rate, gamma=gamma,
                          gae_lambda=gae_lambda, ent_coef=ent_coef, net_arch=tuple(net_arch),
                          log_std_init=log_std_init, normalize=normalize,
                          typical_drives=typical_drives, episode_s=episode_s,
-                         polish=bool(polish), residual=residual)
+                         polish=bool(polish), teacher=teacher,
+                         teacher_windows=teacher_windows, validation_drives=validation_drives,
+                         clone_epochs=clone_epochs, clone_smoothing=float(clone_smoothing),
+                         residual=residual)
+        if not 0 <= float(clone_smoothing) < 1:
+            raise ValueError(f"rl: clone_smoothing must be in [0, 1), got {clone_smoothing!r}")
         if residual is not None and not 0 < float(residual) <= 2:
             raise ValueError(f"rl: residual must be in (0, 2] or None, got {residual!r}")
-        for name in ("timesteps", "n_steps", "batch_size", "n_epochs", "typical_drives"):
+        if teacher not in TEACHERS:
+            raise ValueError(f"rl: teacher must be one of {list(TEACHERS)}, got {teacher!r}")
+        if teacher is not None and residual is not None:
+            raise ValueError("rl: residual corrects static base gains, a teacher is a policy: "
+                             "give one of them (teacher=None for residual)")
+        for name in ("timesteps", "n_steps", "batch_size", "n_epochs", "typical_drives",
+                     "teacher_windows", "validation_drives", "clone_epochs"):
             _positive_int(name, self.options[name])
         if not all(isinstance(w, (int, np.integer)) and w > 0 for w in net_arch):
             raise ValueError(f"rl: net_arch must be positive layer widths, got {net_arch!r}")
@@ -224,6 +302,11 @@ class PPOAdaptiveGain(Optimizer):
             raise ValueError(f"rl: learning_rate must be positive, got {learning_rate!r}")
         self.model: Any = None
         self.vec_normalize: Any = None
+        #: With a teacher: the cloned policy before PPO, and the refined one after it.
+        self.cloned_policy: MLPPolicy | None = None
+        self.refined_policy: MLPPolicy | None = None
+        self._validation: dict[str, float] = {}
+        self._clone_accuracy: float | None = None
 
     def _settings(self, problem: Problem):
         objective = problem.objective
@@ -239,11 +322,13 @@ class PPOAdaptiveGain(Optimizer):
                              f"hold no policy)")
         return objective.settings
 
-    def train(self, settings: Any, seed: int,
-              base_unit: np.ndarray | None = None) -> MLPPolicy:
+    def train(self, settings: Any, seed: int, base_unit: np.ndarray | None = None,
+              teacher: Any = None, initial_gains: np.ndarray | None = None) -> MLPPolicy:
         """Train on ``settings``' drives and return the exported numpy policy.
 
         With ``base_unit`` the actions correct those base gains (``residual`` option).
+        With ``teacher`` (a policy) the actor is cloned from it first
+        (:attr:`cloned_policy`), every drive's lead-in on ``initial_gains``.
         """
         import torch
         from stable_baselines3 import PPO
@@ -254,12 +339,18 @@ class PPOAdaptiveGain(Optimizer):
 
         o = self.options
         base = None if base_unit is None else make_env(settings).bounds.to_physical(base_unit)
+        base = initial_gains if base is None else base
         env = make_env(settings, o["episode_s"], base)
+
+        choices = None if teacher is None else teacher_choices(
+            teacher, env.bounds.to_unit(base))
 
         def make() -> Any:
             inner = make_env(settings, o["episode_s"], base)
             if base_unit is not None:
                 inner = AboutBase(inner, base_unit, float(o["residual"]))
+            if choices is not None:
+                inner = SelectGains(inner, choices)
             return Monitor(inner)
 
         with _GlobalRandomness(), threadpool_limits(limits=1):
@@ -277,11 +368,24 @@ class PPOAdaptiveGain(Optimizer):
             # A logger that writes nothing: SB3's default makes an empty
             # $TMPDIR/SB3-<time> folder for every training run.
             model.set_logger(Logger(folder=None, output_formats=[]))
+            if teacher is not None:
+                observations, actions = teacher_dataset(
+                    env, policy_callable(teacher, env),
+                    drive_seeds(settings, seed, _TEACHER_WORD,
+                                -(-o["teacher_windows"] // env.n_windows)), base)
+                self._clone_accuracy = clone_into_actor(
+                    model, venv if o["normalize"] else None, observations,
+                    nearest_choice(actions, choices), epochs=o["clone_epochs"],
+                    smoothing=o["clone_smoothing"], seed=training_seed(settings, seed))
+                self.cloned_policy = export_policy(model, venv if o["normalize"] else None,
+                                                   env, choices=choices)
             model.learn(total_timesteps=o["timesteps"], callback=self._progress_callback())
         self.model = model
         self.vec_normalize = venv if o["normalize"] else None
         if self.vec_normalize is not None:
             self.vec_normalize.training = False
+        if choices is not None:
+            return export_policy(model, self.vec_normalize, env, choices=choices)
         if base_unit is None:
             return export_policy(model, self.vec_normalize, env)
         return export_policy(model, self.vec_normalize, env, base_unit, float(o["residual"]))
@@ -319,8 +423,30 @@ class PPOAdaptiveGain(Optimizer):
         per_drive = [np.median(u, axis=0) for u in units]
         return np.array([*per_drive, np.median(np.concatenate(units), axis=0)])
 
+    def validation_penalty(self, policy: MLPPolicy, settings: Any, seed: int,
+                           initial_gains: np.ndarray | None) -> float:
+        """Mean window penalty of ``policy`` on the run's validation drives (training
+        drives of their own seeds, never the test's)."""
+        env = make_env(settings, self.options["episode_s"])
+        act = policy_callable(policy, env)
+        words = drive_seeds(settings, seed, _VALIDATION_WORD, self.options["validation_drives"])
+        return float(np.mean(np.concatenate([env.run_policy(act, w, initial_gains).penalties
+                                             for w in words])))
+
     def search(self, problem: Problem, seed: int) -> MLPPolicy:
         settings = self._settings(problem)
+        if self.options["teacher"] == "schedule":
+            teacher = GainSchedule().search(problem, seed)  # nelder-mead's base, then cells
+            base = problem.bounds.to_physical(problem.best_unit)
+            self.refined_policy = self.train(settings, seed, teacher=teacher,
+                                             initial_gains=base)
+            candidates = {"cloned": self.cloned_policy, "refined": self.refined_policy}
+            self._validation = {name: self.validation_penalty(policy, settings, seed, base)
+                                for name, policy in candidates.items()}
+            self._validation["teacher"] = self.validation_penalty(teacher, settings, seed, base)
+            chosen = min(candidates, key=self._validation.__getitem__)
+            self._validation["chosen"] = chosen  # type: ignore[assignment]
+            return candidates[chosen]
         if self.options["residual"] is not None:
             with contextlib.suppress(BudgetExhausted):
                 NelderMead().search(problem, seed)
@@ -336,5 +462,9 @@ class PPOAdaptiveGain(Optimizer):
         return policy
 
     def info(self, problem: Problem) -> dict:
-        return {"options": dict(self.options), "timesteps": self.options["timesteps"],
+        info = {"options": dict(self.options), "timesteps": self.options["timesteps"],
                 "algorithm": "PPO"}
+        if self._validation:
+            info["validation"] = dict(self._validation)
+            info["clone_accuracy"] = self._clone_accuracy
+        return info

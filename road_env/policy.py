@@ -11,7 +11,9 @@ A policy maps the features of the last window of measurements
    ``"tanh"``, ``"relu"``, ``"identity"``;
 3. to the unit box: ``output="clip"`` clips to ``[-1, 1]`` (a Gaussian actor's mean, as
    stable-baselines3's PPO ``predict(deterministic=True)`` clips it), ``output="tanh"``
-   squashes with ``tanh`` (SAC's squashed Gaussian);
+   squashes with ``tanh`` (SAC's squashed Gaussian), ``output="select"`` takes the row
+   of ``choices`` (tuned gain sets in the unit box) whose output is largest (a
+   categorical actor's most likely action);
 4. optionally about base gains: ``u = clip(output_offset + output_scale * u, -1, 1)``
    (a policy that corrects fixed base gains, ``output_offset`` their unit form; files
    without these fields mean offset 0 and scale 1);
@@ -41,7 +43,7 @@ ACTIVATIONS = {
     "identity": lambda z: z,
 }
 #: How the last layer's output reaches the unit box.
-OUTPUT_MODES = ("clip", "tanh")
+OUTPUT_MODES = ("clip", "tanh", "select")
 #: How a gain schedule goes between its cells.
 INTERPOLATIONS = ("linear", "nearest")
 
@@ -105,8 +107,11 @@ class MLPPolicy:
         Normalisation of the features; ``input_std`` positive.
     window_s : float
         Seconds of measurements per decision (the feature window).
-    output : {"clip", "tanh"}
+    output : {"clip", "tanh", "select"}
         How the last layer's output reaches ``[-1, 1]^d``.
+    choices : array_like or None
+        With ``output="select"`` (only): the gain sets chosen among, ``(k, d)`` in the
+        unit box, ``k >= 2``; the last layer gives ``k`` outputs, one score each.
     input_clip : float or None
         Clip of the normalised features, or None for none.
     output_offset : array_like or None
@@ -125,6 +130,7 @@ class MLPPolicy:
     input_clip: float | None = None
     output_offset: np.ndarray | None = None
     output_scale: float = 1.0
+    choices: np.ndarray | None = None
     _sizes: tuple[int, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -138,7 +144,24 @@ class MLPPolicy:
                 raise ValueError(f"MLPPolicy.layers[{i}] takes {layer.weights.shape[1]} inputs, "
                                  f"expected {expected}")
             expected = layer.weights.shape[0]
-        if expected != self.bounds.dimension:
+        if (self.output == "select") != (self.choices is not None):
+            raise ValueError("MLPPolicy.choices go with output='select', and only with it")
+        if self.choices is not None:
+            choices = np.array(self.choices, dtype=float)
+            if not (choices.ndim == 2 and choices.shape[0] >= 2
+                    and choices.shape[1] == self.bounds.dimension
+                    and np.all(np.isfinite(choices)) and np.all(np.abs(choices) <= 1)):
+                raise ValueError(f"MLPPolicy.choices must be k >= 2 rows of "
+                                 f"{self.bounds.dimension} numbers in [-1, 1], got shape "
+                                 f"{choices.shape}")
+            if expected != choices.shape[0]:
+                raise ValueError(f"MLPPolicy: the last layer gives {expected} outputs, the "
+                                 f"{choices.shape[0]} choices need one each")
+            if self.output_offset is not None or self.output_scale != 1.0:
+                raise ValueError("MLPPolicy: choices take no output_offset or output_scale")
+            choices.setflags(write=False)
+            object.__setattr__(self, "choices", choices)
+        elif expected != self.bounds.dimension:
             raise ValueError(f"MLPPolicy: the last layer gives {expected} outputs, the gains "
                              f"{self.bounds.names} need {self.bounds.dimension}")
         mean = np.array(self.input_mean, dtype=float).reshape(-1)
@@ -191,6 +214,8 @@ class MLPPolicy:
             z = np.clip(z, -self.input_clip, self.input_clip)
         for layer in self.layers:
             z = layer(z)
+        if self.choices is not None:
+            return self.choices[np.argmax(z, axis=-1)].copy()
         unit = np.tanh(z) if self.output == "tanh" else np.clip(z, -1.0, 1.0)
         if self.output_offset is None and self.output_scale == 1.0:
             return unit
@@ -208,6 +233,8 @@ class MLPPolicy:
             "output_offset": (None if self.output_offset is None
                               else self.output_offset.tolist()),
             "output_scale": self.output_scale}
+        if self.choices is not None:
+            extra["choices"] = self.choices.tolist()
         return extra | {
             "kind": "mlp",
             "features": self.features.to_dict(),
@@ -226,7 +253,7 @@ class MLPPolicy:
         """Inverse of :meth:`to_dict`; every problem is a ValueError naming the field."""
         _fields.mapping(data, where, ("kind", "features", "window_s", "input_mean",
                                       "input_std", "input_clip", "layers", "output", "bounds"),
-                        ("output_offset", "output_scale"))
+                        ("output_offset", "output_scale", "choices"))
         _fields.string(data["kind"], f"{where}.kind", ("mlp",))
         features = _feature_spec(data["features"], f"{where}.features")
         bounds_data = _fields.mapping(data["bounds"], f"{where}.bounds",
@@ -254,6 +281,9 @@ class MLPPolicy:
             offset = _fields.vector(offset, f"{where}.output_offset", bounds.dimension)
         scale = _fields.number(data.get("output_scale", 1.0), f"{where}.output_scale",
                                positive=True)
+        choices = data.get("choices")
+        if choices is not None:
+            choices = _fields.matrix(choices, f"{where}.choices", (None, bounds.dimension))
         try:
             return cls(features=features, bounds=bounds, layers=tuple(layers),
                        input_mean=_fields.vector(data["input_mean"], f"{where}.input_mean"),
@@ -263,7 +293,7 @@ class MLPPolicy:
                        output=_fields.string(data["output"], f"{where}.output", OUTPUT_MODES),
                        input_clip=_fields.optional_number(clip, f"{where}.input_clip",
                                                           positive=True),
-                       output_offset=offset, output_scale=scale)
+                       output_offset=offset, output_scale=scale, choices=choices)
         except ValueError as error:
             message = str(error)
             raise ValueError(message if message.startswith(where) else f"{where}: {message}"

@@ -38,3 +38,28 @@ def test_oracle_takes_the_best_grid_gains_of_every_window(adaptive):
     assert oracle.adaptive and oracle.unstable == 0
     # Never worse than the base gains held, and here strictly better (the windows differ).
     assert oracle.penalty < adaptive.score_constant(BASE).penalty
+
+
+def test_the_policies_gain_sets_join_the_grid_once(adaptive):
+    """A schedule's cells (or a selection policy's choices) join the oracle's candidates,
+    so it bounds a policy choosing among them; near-equal sets count once."""
+    from optimizers.adaptive import policy_gain_sets
+    from road_env.policy import SchedulePolicy
+
+    grid = adaptive.oracle_grid(BASE, per_axis=3, decades=1.0)
+    bounds = adaptive.env.bounds
+    cells = np.array([[700.0, 3000.0], [0.3, 0.2]])
+    table = bounds.to_unit(np.vstack([cells, cells * (1 + 1e-4)])).reshape(2, 2, 2)
+    schedule = SchedulePolicy(features=adaptive.env.feature_spec, bounds=bounds, window_s=1.0,
+                              class_weights=np.zeros(4), class_bias=1.0,
+                              class_grid=np.array([0.0, 1.0]),
+                              speed_grid=np.array([10.0, 20.0]), table=table)
+    extra = policy_gain_sets(schedule)
+    np.testing.assert_allclose(extra[:2], cells, rtol=1e-9)
+    assert policy_gain_sets(object()).size == 0
+    joined = adaptive.oracle_grid(BASE, per_axis=3, decades=1.0, extra=extra)
+    assert len(joined) == len(grid) + 2  # the near-copies merged with their cells
+    for cell in cells:
+        assert any(np.allclose(g, cell, rtol=1e-9) for g in joined)
+    with_cells = adaptive.score_oracle(BASE, per_axis=3, decades=1.0, extra=extra)
+    assert with_cells.penalty <= adaptive.score_oracle(BASE, per_axis=3, decades=1.0).penalty

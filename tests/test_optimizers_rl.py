@@ -37,18 +37,59 @@ def trained(problem):
     return optimizer, optimizer.optimize(problem, 60, seed=0)
 
 
-def test_result_is_an_exported_policy_with_its_typical_static_gains(problem, trained):
-    _, result = trained
+@pytest.fixture(scope="module")
+def residual(problem):
+    """Without a teacher: corrections of nelder-mead's base gains."""
+    optimizer = registry.create("rl", timesteps=1024, teacher=None, residual=0.5, **TINY)
+    return optimizer, optimizer.optimize(problem, 60, seed=0)
+
+
+def test_result_is_an_exported_policy_with_its_base_static_gains(problem, trained):
+    optimizer, result = trained
     assert isinstance(result.policy, MLPPolicy) and result.is_policy
     assert result.policy.features == make_env(SETTINGS).feature_spec
-    assert result.policy.bounds.sensors == "sprung" and result.policy.output == "clip"
-    # typical_drives (4) per-drive medians, the overall median, then the polish (which may
-    # converge before the budget is spent).
+    assert result.policy.bounds.sensors == "sprung" and result.policy.output == "select"
+    # The actor chooses among the schedule's cells' gains and the base gains.
+    choices = result.policy.choices
+    assert choices.shape[1] == 2 and choices.shape[0] >= 2
+    assert np.isclose(choices, problem.bounds.to_unit(result.gains), atol=1e-6).all(1).any()
+    # The whole budget went to the teacher's base gains (nelder-mead's, which may converge
+    # before the budget is spent).
     assert 5 < result.evaluations == result.history.size <= 60 and result.budget == 60
     assert result.info["timesteps"] == 2048 and result.info["algorithm"] == "PPO"
     # The reported penalty is the training penalty of the reported static gains.
     assert result.penalty == pytest.approx(problem.objective(result.gains[None, :])[0])
     assert GainBounds("sprung").contains(result.gains)
+    # Of the cloned and the refined policy, the one better on the validation drives.
+    validation = result.info["validation"]
+    chosen = validation["chosen"]
+    assert validation[chosen] == min(validation["cloned"], validation["refined"])
+    assert result.policy is {"cloned": optimizer.cloned_policy,
+                             "refined": optimizer.refined_policy}[chosen]
+    assert result.info["clone_accuracy"] >= 0.9
+
+
+def test_the_cloned_actor_acts_like_its_teacher(problem, trained):
+    """Behaviour cloning: on drives it never saw, the cloned actor's choice is the
+    schedule's on most windows (the schedule driving)."""
+    from optimizers.schedule import GainSchedule
+
+    optimizer, result = trained
+    scratch = build_problem(SETTINGS)
+    scratch.start(60)
+    teacher = GainSchedule().search(scratch, 0)  # the same seed: the same teacher
+    env = make_env(SETTINGS, initial_gains=result.gains)
+    agree = []
+    for seed in (5, 6):
+        observation, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            wanted = teacher.unit_action(observation)
+            agree.append(np.allclose(optimizer.cloned_policy.unit_action(observation), wanted,
+                                     atol=1e-6))
+            observation, *_, terminated, truncated, _ = env.step(wanted.astype(np.float32))
+            done = terminated or truncated
+    assert np.mean(agree) >= 0.8
 
 
 def test_static_gains_beat_random_gains(problem, trained):
@@ -59,7 +100,7 @@ def test_static_gains_beat_random_gains(problem, trained):
     random_median = float(np.median(problem.objective(problem.bounds.to_physical(unit))))
     assert result.penalty < random_median  # the base gains (nelder-mead's)
     # Without base gains the policy's typical gains are its static gains.
-    whole_box = {"residual": None, "polish": False, **TINY}
+    whole_box = {"teacher": None, "residual": None, "polish": False, **TINY}
     trained_typical = registry.create("rl", timesteps=2048, **whole_box).optimize(
         problem, 60, seed=0)
     assert trained_typical.evaluations == 5
@@ -82,6 +123,19 @@ def test_numpy_policy_acts_like_the_trained_model(trained):
     box = env.observation_space
     observations += list(rng.uniform(box.low, box.high, (32, box.shape[0])).astype(np.float32))
     observations = np.array(observations)
+    normalised = optimizer.vec_normalize.normalize_obs(observations)
+    indices, _ = optimizer.model.predict(normalised, deterministic=True)
+    policy = optimizer.refined_policy  # the actor after PPO: a choice among gain sets
+    np.testing.assert_array_equal(policy.unit_action(observations), policy.choices[indices])
+    assert len(set(indices.tolist())) > 1  # the choice does depend on the input
+
+
+def test_numpy_residual_policy_acts_like_the_trained_model(residual):
+    optimizer, result = residual
+    env = make_env(SETTINGS)
+    box = env.observation_space
+    observations = np.random.default_rng(1).uniform(box.low, box.high,
+                                                    (32, box.shape[0])).astype(np.float32)
     normalised = optimizer.vec_normalize.normalize_obs(observations)
     expected, _ = optimizer.model.predict(normalised, deterministic=True)
     policy = result.policy  # the actor corrects the base gains: offset + scale * action
@@ -112,7 +166,7 @@ def test_global_generators_and_torch_threads_are_restored(problem):
     torch.manual_seed(5)
     threads = torch.get_num_threads()
     before = (np.random.get_state()[1].copy(), random.getstate(), torch.get_rng_state())
-    registry.create("rl", timesteps=256, **TINY).optimize(problem, 3, seed=0)
+    registry.create("rl", timesteps=256, teacher=None, **TINY).optimize(problem, 3, seed=0)
     np.testing.assert_array_equal(np.random.get_state()[1], before[0])
     assert random.getstate() == before[1]
     assert torch.equal(torch.get_rng_state(), before[2])
@@ -123,7 +177,7 @@ def test_training_leaves_no_log_folder_behind(problem, tmp_path, monkeypatch):
     # stable-baselines3's default logger makes an empty $TMPDIR/SB3-<time> per run.
     monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
     monkeypatch.delenv("SB3_LOGDIR", raising=False)
-    registry.create("rl", timesteps=256, **TINY).optimize(problem, 3, seed=0)
+    registry.create("rl", timesteps=256, teacher=None, **TINY).optimize(problem, 3, seed=0)
     assert not list(tmp_path.glob("SB3-*"))
 
 
@@ -175,15 +229,20 @@ def test_constant_policy_on_the_held_out_drives_is_the_env_constant_policy():
     assert not score.adaptive and score.unstable == 0 and score.per_drive.shape == (2,)
 
 
-def test_the_runtime_chooses_the_gains_the_environment_chose(trained):
+@pytest.mark.parametrize("kind", ["trained", "residual"])
+def test_the_runtime_chooses_the_gains_the_environment_chose(kind, request):
     """Env (training) and runtime (deployment) feed the policy the same features: on the
-    same measurements and speeds, the streaming recoverer switches to the same gains."""
+    same measurements and speeds, the streaming recoverer switches to the same gains
+    (a choice among gain sets, or corrections of base gains)."""
     from road_env.gainfile import GainFile
     from road_env.runtime import StreamingRecoverer
 
-    _, result = trained
+    _, result = request.getfixturevalue(kind)
     env = make_env(SETTINGS, 6.0)
-    drive = env.run_policy(policy_callable(result.policy, env), seed=11)
+    for seed in range(11, 31):  # a drive on which the choice changes
+        drive = env.run_policy(policy_callable(result.policy, env), seed=seed)
+        if np.ptp(np.log(drive.gains), axis=0).max() > 1e-3:
+            break
     start = env.initial_gains  # the gains of the env's lead-in window
     recoverer = StreamingRecoverer(GainFile.create(SETTINGS.car, "sprung", start[0],
                                                    start[1:], SETTINGS.fs,
@@ -200,14 +259,35 @@ def test_the_runtime_chooses_the_gains_the_environment_chose(trained):
     assert np.ptp(np.log(drive.gains), axis=0).max() > 1e-3  # the gains did change
 
 
-def test_a_zero_correction_policy_scores_exactly_its_base_gains(trained):
+def test_a_policy_that_always_chooses_the_base_gains_scores_exactly_them(trained):
+    """A selection policy whose scores always favour the base gains' row is those gains
+    held: the choice, lead-in and float32 action path add nothing of their own."""
+    _, result = trained
+    policy = result.policy
+    base = int(np.flatnonzero(np.isclose(policy.choices, policy.bounds.to_unit(result.gains),
+                                         atol=1e-6).all(1))[0])
+    *hidden, head = policy.layers
+    bias = np.zeros_like(head.bias)
+    bias[base] = 1.0
+    always = type(head)(np.zeros_like(head.weights), bias, head.activation)
+    still = MLPPolicy(features=policy.features, bounds=policy.bounds,
+                      layers=(*hidden, always), input_mean=policy.input_mean,
+                      input_std=policy.input_std, window_s=policy.window_s,
+                      output="select", input_clip=policy.input_clip,
+                      choices=policy.choices)
+    test = AdaptiveTest(SETTINGS, n_drives=2, duration=5.0)
+    np.testing.assert_allclose(test.score_policy(still, result.gains).per_drive,
+                               test.score_constant(result.gains).per_drive, rtol=1e-6)
+
+
+def test_a_zero_correction_policy_scores_exactly_its_base_gains(residual):
     """The trained policy with its last layer zeroed (no correction) is its base gains.
 
     The offset, scale, lead-in and float32 action path of the adapting score must reduce
     to the constant score of the base gains on the same drives, so any gap between the
     adapting policy and its base gains is the policy's choice, not the plumbing's.
     """
-    _, result = trained
+    _, result = residual
     policy = result.policy
     *hidden, head = policy.layers
     zero = type(head)(np.zeros_like(head.weights), np.zeros_like(head.bias), head.activation)

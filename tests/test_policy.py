@@ -92,3 +92,49 @@ def test_a_policy_about_base_gains_round_trips_and_old_files_mean_no_offset():
     data = about.to_dict() | {"output_scale": -1.0}
     with pytest.raises(ValueError, match=r"policy\.output_scale"):
         MLPPolicy.from_dict(data)
+
+
+def selection_policy(k: int = 4, seed: int = 0) -> tuple[MLPPolicy, "torch.nn.Sequential"]:
+    torch.manual_seed(seed)
+    spec, bounds = FeatureSpec(), GainBounds("sprung")
+    n_in = spec.size(1, bounds.dimension)
+    net = torch.nn.Sequential(torch.nn.Linear(n_in, 8), torch.nn.Tanh(),
+                              torch.nn.Linear(8, k)).double()
+    choices = np.random.default_rng(seed).uniform(-1, 1, (k, bounds.dimension))
+    policy = MLPPolicy(spec, bounds, tuple(export(net)), np.zeros(n_in), np.ones(n_in),
+                       window_s=1.0, output="select", choices=choices)
+    return policy, net
+
+
+def test_a_selection_policy_takes_the_most_likely_choice_through_the_file_format():
+    """output="select": the row of choices whose score is largest, as a categorical
+    actor's deterministic action (the argmax of its logits)."""
+    policy, net = selection_policy()
+    policy = MLPPolicy.from_dict(policy.to_dict())
+    features = np.random.default_rng(1).normal(0, 3.0, (64, policy.n_inputs))
+    with torch.no_grad():
+        index = torch.argmax(net(torch.as_tensor(features)), dim=1).numpy()
+    np.testing.assert_array_equal(policy.unit_action(features), policy.choices[index])
+    assert len(set(index.tolist())) > 1  # the features do change the choice
+    np.testing.assert_array_equal(policy.gains(features[0]),
+                                  policy.bounds.to_physical(policy.choices[index[0]]))
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"choices": None}, "choices go with output='select'"),
+    ({"output": "clip"}, "choices go with output='select'"),
+    ({"choices": np.zeros((3, 2))}, "the 3 choices need one each"),
+    ({"choices": np.full((4, 2), 1.5)}, r"numbers in \[-1, 1\]"),
+    ({"choices": np.zeros((4, 3))}, "rows of 2 numbers"),
+    ({"output_scale": 0.5}, "no output_offset or output_scale")])
+def test_a_bad_selection_policy_is_refused(change, match):
+    policy, _ = selection_policy()
+    fields = {"features": policy.features, "bounds": policy.bounds, "layers": policy.layers,
+              "input_mean": policy.input_mean, "input_std": policy.input_std,
+              "window_s": 1.0, "output": "select", "choices": policy.choices} | change
+    with pytest.raises(ValueError, match=match):
+        MLPPolicy(**fields)
+    data = policy.to_dict()
+    data["choices"] = [[0.0, 2.0]] * 4
+    with pytest.raises(ValueError, match="policy"):
+        MLPPolicy.from_dict(data)

@@ -68,9 +68,11 @@ def oracle_sentence(comparison: Comparison) -> str:
         return ""
     best = comparison.best_static_adaptive
     gains = ", ".join(f"{g:.3g}" for g in oracle.base)
-    text = (f" {ORACLE_NAME}: in every window the best of {oracle.grid_size} gains of a log "
-            f"grid (+-1.5 decades about {best}'s [{gains}]), each held from the drive's "
-            f"start, chosen with hindsight of the window's true error: an optimistic bound "
+    sets = (f" and the {oracle.policy_sets} gain sets the policies choose among"
+            if oracle.policy_sets else "")
+    text = (f" {ORACLE_NAME}: in every window the best of {oracle.grid_size} gains, a log "
+            f"grid (+-1.5 decades about {best}'s [{gains}]){sets}, each held from the "
+            f"drive's start, chosen with hindsight of the window's true error: an optimistic bound "
             f"(switching costs nothing), not a policy; {oracle.seconds:.1f} s to score. "
             f"It is {100 * (1 - oracle.score.penalty / comparison._adaptive_mean(best)):.1f} "
             f"% below the best static gains.")
