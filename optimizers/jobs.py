@@ -11,9 +11,11 @@ processes and the order in which they finish (``tests/test_optimizers_jobs.py``)
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from functools import lru_cache
 from typing import Any
@@ -43,14 +45,23 @@ def default_jobs() -> int:
     return max(1, min(cpus, MAX_DEFAULT_JOBS))
 
 
-def open_pool(jobs: int, settings: ProblemSettings) -> ProcessPoolExecutor:
+@contextlib.contextmanager
+def open_pool(jobs: int, settings: ProblemSettings) -> Iterator[ProcessPoolExecutor]:
     """``jobs`` spawned processes, each with one BLAS thread and the training penalty built.
 
-    spawn, not fork: the parent runs threads (the progress heartbeat, BLAS pools).
+    spawn, not fork: the parent runs threads (the progress heartbeat, BLAS pools). On an
+    error or Ctrl-C the tasks not started are cancelled and the parent does not wait for
+    the running ones (a training can take a minute).
     """
     context = multiprocessing.get_context("spawn")
-    return ProcessPoolExecutor(jobs, mp_context=context, initializer=warm_up,
+    pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=warm_up,
                                initargs=(settings,))
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 @lru_cache(maxsize=4)
