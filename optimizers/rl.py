@@ -253,6 +253,8 @@ class PPOAdaptiveGain(Optimizer):
     clone_epochs, clone_smoothing
         Passes of the cloning over the teacher's windows, and its label smoothing (the
         probability the cloned actor keeps on the other choices: PPO's exploration).
+    teacher_options : dict, optional
+        Options of the teacher's :class:`optimizers.schedule.GainSchedule`.
     residual : float or None
         Without a teacher. A number: first the whole budget goes to ``nelder-mead`` for the
         base gains; the policy then learns corrections of them within ``residual`` of the
@@ -271,7 +273,8 @@ class PPOAdaptiveGain(Optimizer):
                  episode_s: float | None = None, polish: bool = True,
                  teacher: str | None = "schedule", teacher_windows: int = 1024,
                  validation_drives: int = 8, clone_epochs: int = 300,
-                 clone_smoothing: float = 0.1, residual: float | None = None) -> None:
+                 clone_smoothing: float = 0.1, teacher_options: dict | None = None,
+                 residual: float | None = None) -> None:
         super().__init__(timesteps=timesteps, n_steps=n_steps, batch_size=batch_size,
                          n_epochs=n_epochs, learning_rate=learning_rate, gamma=gamma,
                          gae_lambda=gae_lambda, ent_coef=ent_coef, net_arch=tuple(net_arch),
@@ -280,7 +283,9 @@ class PPOAdaptiveGain(Optimizer):
                          polish=bool(polish), teacher=teacher,
                          teacher_windows=teacher_windows, validation_drives=validation_drives,
                          clone_epochs=clone_epochs, clone_smoothing=float(clone_smoothing),
-                         residual=residual)
+                         teacher_options=dict(teacher_options or {}), residual=residual)
+        if teacher is not None:
+            GainSchedule(**self.options["teacher_options"])  # its options checked now
         if not 0 <= float(clone_smoothing) < 1:
             raise ValueError(f"rl: clone_smoothing must be in [0, 1), got {clone_smoothing!r}")
         if residual is not None and not 0 < float(residual) <= 2:
@@ -436,7 +441,8 @@ class PPOAdaptiveGain(Optimizer):
     def search(self, problem: Problem, seed: int) -> MLPPolicy:
         settings = self._settings(problem)
         if self.options["teacher"] == "schedule":
-            teacher = GainSchedule().search(problem, seed)  # nelder-mead's base, then cells
+            # nelder-mead's base gains, then the cells
+            teacher = GainSchedule(**self.options["teacher_options"]).search(problem, seed)
             base = problem.bounds.to_physical(problem.best_unit)
             self.refined_policy = self.train(settings, seed, teacher=teacher,
                                              initial_gains=base)

@@ -19,6 +19,9 @@ from road_env.policy import MLPPolicy
 #: The sprung accelerometer alone (the comparison's default) on the small problem.
 SETTINGS = SMALL.with_(sensors="sprung")
 TINY = {"n_steps": 256, "batch_size": 64}
+#: A schedule of few, short cells: the teacher in a few seconds.
+SMALL_TEACHER = {"teacher_options": {"n_speeds": 2, "cell_drives": 4, "cell_s": 5.0,
+                                     "cell_budget": 12}}
 
 
 def problem_bounds() -> GainBounds:
@@ -33,7 +36,7 @@ def problem():
 @pytest.fixture(scope="module")
 def trained(problem):
     """A few thousand windows of training (8 s drives, 200 Hz): a few seconds."""
-    optimizer = registry.create("rl", timesteps=2048, **TINY)
+    optimizer = registry.create("rl", timesteps=2048, **TINY, **SMALL_TEACHER)
     return optimizer, optimizer.optimize(problem, 60, seed=0)
 
 
@@ -77,7 +80,8 @@ def test_the_cloned_actor_acts_like_its_teacher(problem, trained):
     optimizer, result = trained
     scratch = build_problem(SETTINGS)
     scratch.start(60)
-    teacher = GainSchedule().search(scratch, 0)  # the same seed: the same teacher
+    # The same seed and options: the same teacher.
+    teacher = GainSchedule(**SMALL_TEACHER["teacher_options"]).search(scratch, 0)
     env = make_env(SETTINGS, initial_gains=result.gains)
     agree = []
     for seed in (5, 6):
@@ -148,7 +152,9 @@ def test_numpy_residual_policy_acts_like_the_trained_model(residual):
 
 def test_same_seed_same_policy_other_seed_other_policy(problem):
     def run(seed):
-        return registry.create("rl", timesteps=512, **TINY).optimize(problem, 10, seed=seed)
+        return registry.create("rl", timesteps=512, teacher_windows=128, clone_epochs=50,
+                               validation_drives=2, **TINY, **SMALL_TEACHER).optimize(
+            problem, 10, seed=seed)
 
     first, again, other = run(3), run(3), run(4)
     for a, b in zip(first.policy.layers, again.policy.layers, strict=True):
