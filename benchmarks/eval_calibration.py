@@ -30,6 +30,7 @@ from road_env.gainfile import GainFile, read_gain_file
 from road_env.iri import iri
 from road_env.plants import NonlinearQuarterCar
 from road_env.runtime import StreamingRecoverer
+from road_env.tyre_force import TyreForceRecovery
 from road_env.vehicle import THESIS_CAR, QuarterCar
 
 T = THESIS_CAR
@@ -85,17 +86,25 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=200,
                         help="evaluations of the observer's reference calibration")
     parser.add_argument("--start", metavar="GAINS.json",
-                        help="start observer gain file (the judging's: the one "
-                             "`python -m optimizers.compare --sensors both --export` writes; "
-                             "default G = 1, H = [3, 30] on the thesis car)")
+                        help="start gain file (the judging's: the one "
+                             "`python -m optimizers.compare --sensors both --export` writes), "
+                             "the start of its structure's rows; the other structure starts "
+                             "from the thesis car (observer: G = 1, H = [3, 30])")
     args = parser.parse_args()
-    start_observer = (read_gain_file(args.start) if args.start else
-                      GainFile.create(THESIS_CAR, "both", 1.0, [3.0, 30.0], FS))
-    FS = start_observer.sample_rate_hz  # the drives are sampled at the start file's rate
-    start_tyre = GainFile.create_tyre_force(THESIS_CAR, FS)
+    given = read_gain_file(args.start) if args.start else None
+    FS = given.sample_rate_hz if given else FS  # the drives are at the start file's rate
+    # The start file is the start of its own structure's rows (compare --sensors both
+    # --export writes a tyre-force file when that structure wins); the other structure
+    # starts from the thesis car at the same rate and high-pass.
+    highpass = given.highpass if given else HighPass()
+    start_observer = (given if given and given.method == "observer" else
+                      GainFile.create(THESIS_CAR, "both", 1.0, [3.0, 30.0], FS,
+                                      highpass=highpass))
+    start_tyre = (given if given and given.method == "tyre-force" else
+                  GainFile.create_tyre_force(THESIS_CAR, FS, highpass=highpass))
     cases = [("tyre-force", "nominal", None), ("tyre-force", "blind", False),
-             ("tyre-force", "reference", True), ("observer", "nominal", None),
-             ("observer", "blind", False)]
+             ("tyre-force", "reference", True), ("tyre-force", "true ratios", "true"),
+             ("observer", "nominal", None), ("observer", "blind", False)]
     if args.observer_reference:
         cases.append(("observer", "reference", True))
     print("| car | recovery | calibration | rel. RMS 1-20 Hz mean / worst | correlation mean "
@@ -109,6 +118,13 @@ def main() -> None:
             for k, rs in enumerate(sets):
                 if reference is None:
                     gain_file = start
+                elif reference == "true":  # the floor: the car's own ratios (the recovery's
+                    # b less the first-order hold's dt^2/12, as calibration reports it)
+                    gain_file = GainFile.create_tyre_force(
+                        car, FS, TyreForceRecovery((car.ms / car.kt, car.mu / car.kt
+                                                    - 1.0 / (12.0 * FS * FS)),
+                                                   start.tyre_force.leak),
+                        highpass=start.highpass)
                 else:
                     drive = Drive(rs.measured[0], FS, "both", float(rs.speeds[0]),
                                   rs.road[0] if reference else None, name=f"drive{k}")
@@ -121,7 +137,7 @@ def main() -> None:
                         continue
                     recovered = run_runtime(gain_file, test.measured[0])
                     results.append(scores(recovered, test.road[0], float(test.speeds[0])))
-                if reference is None:
+                if reference is None or reference == "true":
                     break
             r = np.array(results)
             spent = f"{np.mean(seconds):.2f}" if seconds else "-"

@@ -57,7 +57,9 @@ from optimizers.reporting import (
     wrapped,
     write_report,
 )
+from optimizers.structures import export_choice, has_structures, score_structures
 from road_env.envs.plant import PLANTS
+from road_env.gainfile import write_gain_file
 from road_env.progress import Plan
 from road_env.statespace import SENSOR_SETS
 
@@ -104,6 +106,9 @@ examples:
   python -m optimizers.compare                      every optimiser, default budget and seeds
   python -m optimizers.compare --quick              a smaller problem, about 50 s of CPU
   python -m optimizers.compare --sensors both       both accelerometers (accuracy set by the model)
+  python -m optimizers.compare --sensors both --export START.json
+                                                    and the best structure's gain file, the
+                                                    start of python -m road_env.calibrate
   python -m optimizers.compare --method tyre-force  tune the tyre-force recovery (both sensors)
   python -m optimizers.compare --set rl.timesteps=20000   train the RL policy longer
   python -m optimizers.compare --optimizers ga+nelder-mead --penalty frequency --fix G=2
@@ -253,8 +258,26 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
     if reference:
         with plan.stage("kalman reference", "kalman smoother on the test drives"):
             kalman = kalman_reference(scorer)
-    return Comparison(settings, budget, tuple(seeds), runs, time.perf_counter() - started,
-                      (adaptive.n_drives, adaptive.duration), kalman, oracle)
+    comparison = Comparison(settings, budget, tuple(seeds), runs,
+                            time.perf_counter() - started,
+                            (adaptive.n_drives, adaptive.duration), kalman, oracle)
+    if has_structures(settings) and static:
+        name = static_winner(comparison)
+        with plan.stage("structures", "tyre-force and calibrated rows") as stage:
+            comparison.structures = score_structures(settings, scorer, name,
+                                                     comparison.best_run(name).result.gains)
+            stage.done(f"tyre-force and calibrated rows in "
+                       f"{comparison.structures.seconds:.1f} s")
+        comparison.wall_time = time.perf_counter() - started
+    return comparison
+
+
+def static_winner(comparison: Comparison) -> str:
+    """The static optimiser of lowest mean test penalty (the comparison winner if none)."""
+    static_names = [n for n in comparison.runs if n not in comparison.policy_names]
+    return (min(static_names, key=lambda n: np.mean([r.test.penalty
+                                                     for r in comparison.runs[n]]))
+            if static_names else comparison.winner)
 
 
 def bound_marks(problem: Problem, gains: np.ndarray) -> str:
@@ -435,7 +458,12 @@ def build_parser() -> argparse.ArgumentParser:
              "static winner's gains, or, when the adaptive policy beats every static "
              "optimiser on the held-out changing drives, a policy file (the runtime then "
              "needs a speed column) with the best static gains beside it in "
-             "FILE-stem.static.json")
+             "FILE-stem.static.json. With --sensors both (method observer) the rows "
+             "'tyre-force (nominal)', 'tyre-force (calibrated)' and 'observer (calibrated)' "
+             "are candidates too: the file is that of the row with the lowest worst-case "
+             "ratio to the best test penalty over the test drives and a check set of 4 "
+             "drives of the nonlinear car (the caption says which and why); a tyre-force "
+             "file then is the start for python -m road_env.calibrate")
     parallel = parser.add_mutually_exclusive_group()
     parallel.add_argument(
         "--workers", type=int, default=0, metavar="N",
@@ -532,14 +560,16 @@ def export_comparison(comparison: Comparison, path: Path) -> list[Path]:
     with the lowest training penalty is exported (never chosen on the test drives).
     """
     settings = comparison.settings
-    scorer = TestScorer(settings)
-    static_names = [n for n in comparison.runs if n not in comparison.policy_names]
-    static_name = (min(static_names, key=lambda n: np.mean([r.test.penalty
-                                                             for r in comparison.runs[n]]))
-                   if static_names else comparison.winner)
+    static_name = static_winner(comparison)
     static_run = comparison.best_run(static_name)
     static_held_out = HeldOut.from_test_score(static_run.test, settings)
     policy_name = comparison.policy_wins
+    if comparison.structures is not None and policy_name is None:
+        choice = export_choice(comparison.structures)
+        if choice.row is not comparison.structures.observer:
+            write_gain_file(path, choice.row.gain_file)
+            return [Path(path)]
+    scorer = TestScorer(settings)
     if policy_name is None:
         return [export_static(path, static_run.result, settings, static_held_out,
                               scorer.highpass)]

@@ -19,6 +19,7 @@ from optimizers.adaptive import DEFAULT_TEST_DRIVES, DEFAULT_TEST_DURATION_S, Ad
 from optimizers.base import Result
 from optimizers.problem import ProblemSettings, TestScore
 from optimizers.reference import ReferenceScore
+from optimizers.structures import Structures
 
 __all__ = ["NEAR_BEST", "ORACLE_NAME", "REFERENCE_NAME", "VERY_NEAR_BEST", "Comparison",
            "OracleScore", "Run"]
@@ -75,6 +76,9 @@ class Comparison:
     reference: ReferenceScore | None = None
     #: Hindsight-best grid gains per window on the changing drives (None: no static row).
     oracle: OracleScore | None = None
+    #: With both accelerometers: the tyre-force recovery and the calibrated cars on the
+    #: same test drives (:mod:`optimizers.structures`); None otherwise.
+    structures: Structures | None = None
 
     @property
     def best_training_penalty(self) -> float:
@@ -195,6 +199,23 @@ class Comparison:
             row.update({key: float(v) for key, v in zip(names, best.result.gains, strict=True)})
             row["at_bounds"] = best.bounds
             rows.append(row)
+        if self.structures is not None and rows:
+            for structure in self.structures.rows:
+                test = structure.test
+                row = dict.fromkeys(rows[0], math.nan)
+                row.update({"optimizer": structure.name, "test_penalty_mean": test.penalty,
+                            "test_penalty_std": math.nan,
+                            "relative_rms_pct": test.relative_rms_percent,
+                            "frequency_penalty": test.frequency_penalty,
+                            "iri_error_pct": test.iri_error_percent, "evaluations": 0,
+                            "evals_to_1pct": None, "reached_1pct": "-",
+                            "evals_to_0.1pct": None, "reached_0.1pct": "-",
+                            "seeds": 0, "at_bounds": "",
+                            "check_penalty": structure.check_penalty})
+                if structure.method == "observer":
+                    row.update({key: float(v) for key, v in
+                                zip(names, structure.parameters, strict=True)})
+                rows.append(row)
         if self.reference is not None and rows:
             ref = self.reference
             row = dict.fromkeys(rows[0], math.nan)

@@ -68,6 +68,7 @@ __all__ = [
     "TrainingObjective",
     "build_problem",
     "single_threaded_blas",
+    "training_road_set",
     "warm_up",
 ]
 
@@ -375,6 +376,14 @@ def warm_up(settings: ProblemSettings) -> None:
     _training_penalty(settings)
 
 
+def training_road_set(settings: ProblemSettings) -> RoadSet:
+    """The training drives, from this thread's training penalty when it has been built
+    (no second simulation of a slow plant), else drawn."""
+    if settings.penalty_kind == "time":
+        return _training_penalty(settings).road_set
+    return settings.training_roads()
+
+
 class TrainingObjective:
     """Training penalty of a population of physical gains; pickles as its settings.
 
@@ -446,15 +455,23 @@ class TestScorer:
 
     __test__ = False  # not a pytest test class, whatever its name
 
-    def __init__(self, settings: ProblemSettings) -> None:
+    def __init__(self, settings: ProblemSettings, *, road_set: RoadSet | None = None,
+                 car: QuarterCar | None = None) -> None:
+        # road_set: the test drives already drawn (another structure or car scored on the
+        # same drives, without simulating them again); car: the model the recovery runs
+        # (a calibrated one), settings.car by default.
         self.settings = settings
-        self.road_set_full = settings.test_roads()
-        self.penalty = settings.penalty(self.road_set_full)
+        self.road_set_full = settings.test_roads() if road_set is None else road_set
+        car = settings.car if car is None else car
+        self.car = car
         self.method = settings.method
+        penalty_class = TyreForcePenalty if self.method == "tyre-force" else TimeDomainPenalty
+        self.penalty = penalty_class(self.road_set_full, car, transient_s=settings.transient_s,
+                                     tail_s=settings.tail_s)
         if self.method == "tyre-force":
-            self.frequency = TyreForceFrequencyPenalty(settings.car, settings.frequencies_hz)
+            self.frequency = TyreForceFrequencyPenalty(car, settings.frequencies_hz)
         else:
-            self.frequency = FrequencyDomainPenalty(settings.car, settings.sensors,
+            self.frequency = FrequencyDomainPenalty(car, settings.sensors,
                                                     settings.frequencies_hz)
         self._true_iri: np.ndarray | None = None
 

@@ -11,6 +11,7 @@ import textwrap
 from typing import TYPE_CHECKING
 
 from optimizers.comparison import NEAR_BEST, ORACLE_NAME, REFERENCE_NAME, VERY_NEAR_BEST
+from optimizers.structures import structures_sentence
 
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
@@ -112,7 +113,9 @@ def caption(comparison: Comparison) -> str:
             + (f" Rows of {', '.join(comparison.policy_names)}: the policy's base static "
                f"gains (nelder-mead on the same budget; its gain file's starting gains); the "
                f"adaptive policy is scored in the second table."
-               if comparison.policy_names else ""))
+               if comparison.policy_names else "")
+            + (structures_sentence(comparison.structures)
+               if comparison.structures is not None else ""))
 
 
 
