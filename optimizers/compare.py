@@ -28,6 +28,7 @@ from threadpoolctl import threadpool_limits
 
 from optimizers import _startup
 from optimizers import jobs as jobs_module
+from optimizers import structures as structure_rows
 from optimizers.adaptive import (
     DEFAULT_TEST_DRIVES,
     DEFAULT_TEST_DURATION_S,
@@ -337,9 +338,17 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
                                                                           (name, seed))
         if reference:
             tasks[pool.submit(jobs_module.score_kalman, settings)] = ("kalman", None)
+        static_names = [n for n in names if not runs[n, seeds[0]].result.is_policy]
+        if has_structures(settings) and static_names:
+            winner = min(static_names, key=lambda n: np.mean([runs[n, s].test.penalty
+                                                               for s in seeds]))
+            gains = min((runs[winner, s] for s in seeds),
+                        key=lambda r: r.result.penalty).result.gains
+            tasks[pool.submit(jobs_module.score_structures, settings, winner, gains,
+                              structure_rows.CHECK_DRIVES)] = ("structures", None)
         constant: dict[tuple[float, ...], AdaptiveScore] = {}
         policy: dict[tuple[str, int], AdaptiveScore] = {}
-        kalman = None
+        kalman = structures = None
         for future in as_completed(tasks):
             kind, key = tasks[future]
             value, seconds = future.result()
@@ -351,6 +360,10 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
                 policy[key] = value
                 plan.record("adaptive policy", f"changing drives: {key[0]} seed {key[1]}, "
                             f"adapting", seconds)
+            elif kind == "structures":
+                structures = value
+                plan.record("structures", f"tyre-force and calibrated rows in "
+                            f"{seconds:.1f} s", seconds)
             else:
                 kalman = value
                 plan.record("kalman reference", "kalman smoother on the test drives",
@@ -382,7 +395,7 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
                         f"{best_static}'s in {oracle.seconds:.1f} s, window penalty "
                         f"{score.penalty:.4g}", sum(s for _, s in drives))
     return Comparison(settings, budget, tuple(seeds), by_name, time.perf_counter() - started,
-                      (adaptive.n_drives, adaptive.duration), kalman, oracle)
+                      (adaptive.n_drives, adaptive.duration), kalman, oracle, structures)
 
 
 def bound_marks(problem: Problem, gains: np.ndarray) -> str:

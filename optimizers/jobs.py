@@ -27,7 +27,7 @@ from optimizers.registry import registry
 from road_env.envs import DriveResult
 
 __all__ = ["MAX_DEFAULT_JOBS", "default_jobs", "open_pool", "run_optimizer", "score_constant",
-           "score_kalman", "score_oracle_drive", "score_policy"]
+           "score_kalman", "score_oracle_drive", "score_policy", "score_structures"]
 
 #: At most this many processes by default: each imports torch (~0.3 GB), and a comparison
 #: has a few dozen tasks.
@@ -111,3 +111,15 @@ def score_kalman(settings: ProblemSettings) -> tuple[Any, float]:
     started = time.perf_counter()
     reference = kalman_reference(_scorer(settings))
     return reference, time.perf_counter() - started
+
+
+def score_structures(settings: ProblemSettings, name: str, gains: np.ndarray,
+                     check_drives: int) -> tuple[Any, float]:
+    """The tyre-force and calibrated rows (:func:`optimizers.structures.score_structures`)
+    about observer winner ``name``'s ``gains``, and seconds."""
+    from optimizers import structures
+
+    started = time.perf_counter()
+    rows = structures.score_structures(settings, _scorer(settings), name, gains,
+                                       check_drives=check_drives)
+    return rows, time.perf_counter() - started

@@ -140,17 +140,20 @@ def _check_penalty(check: RoadSet | None, method: str, car: QuarterCar,
     return penalty.evaluate(parameters[0], parameters[1:]).penalty
 
 
-def check_settings(settings: ProblemSettings) -> ProblemSettings | None:
-    """The nonlinear check set's settings (test seed), or None when the run's plant is the
-    nonlinear car already (its test drives are the check)."""
+def check_settings(settings: ProblemSettings, drives: int | None = None
+                   ) -> ProblemSettings | None:
+    """The nonlinear check set's settings (test seed; ``drives``, :data:`CHECK_DRIVES` by
+    default), or None when the run's plant is the nonlinear car already (its test drives
+    are the check)."""
     if settings.plant == "nonlinear":
         return None
-    return settings.with_(plant="nonlinear", n_test_roads=CHECK_DRIVES,
+    return settings.with_(plant="nonlinear", n_test_roads=drives or CHECK_DRIVES,
                           duration=min(settings.duration, CHECK_DURATION_S))
 
 
 def score_structures(settings: ProblemSettings, scorer: TestScorer, observer_name: str,
-                     observer_gains: np.ndarray) -> Structures:
+                     observer_gains: np.ndarray, *, check_drives: int | None = None
+                     ) -> Structures:
     """Score the tyre-force recovery and the calibrated cars on ``scorer``'s test drives.
 
     Parameters
@@ -161,6 +164,8 @@ def score_structures(settings: ProblemSettings, scorer: TestScorer, observer_nam
         The comparison's scorer (its test drives are reused, not drawn again).
     observer_name, observer_gains
         The observer winner and its gains ``[G, H_sprung, H_unsprung]``.
+    check_drives : int, optional
+        Drives of the nonlinear check set (:data:`CHECK_DRIVES` by default).
     """
     if settings.sensors != "both" or settings.method != "observer":
         raise ValueError(f"score_structures: needs an observer problem with both "
@@ -171,10 +176,10 @@ def score_structures(settings: ProblemSettings, scorer: TestScorer, observer_nam
     observer_gains = np.asarray(observer_gains, dtype=float)
     test_roads = scorer.road_set_full
     tyre_scorer = TestScorer(settings.with_(method="tyre-force"), road_set=test_roads)
-    check_spec = check_settings(settings)
+    check_spec = check_settings(settings, check_drives)
     check = check_spec.test_roads() if check_spec is not None else None
     check_text = ("" if check_spec is None else
-                  f"{CHECK_DRIVES} drives x {check_spec.duration:g} s of the nonlinear "
+                  f"{check_spec.n_test_roads} drives x {check_spec.duration:g} s of the nonlinear "
                   f"quarter car (test seed {settings.test_seed})")
 
     def row(name: str, method: str, parameters: np.ndarray, row_car: QuarterCar,

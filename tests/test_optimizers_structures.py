@@ -87,6 +87,20 @@ def test_the_structure_rows_are_scored_on_the_same_test_drives(comparison):
     assert "--export writes" in caption(comparison)
 
 
+def test_processes_give_the_serial_rows(comparison):
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(structures, "CHECK_DRIVES", 1)
+        parallel = run_comparison(SETTINGS, ["random"], 8, [0], adaptive_test=(1, 10.0),
+                                  reference=False, jobs=2)
+    for serial_row, row in zip(comparison.structures.rows, parallel.structures.rows,
+                               strict=True):
+        assert row.name == serial_row.name
+        assert row.test.penalty == serial_row.test.penalty
+        assert row.check_penalty == serial_row.check_penalty
+    assert ([r["optimizer"] for r in comparison.rows()]
+            == [r["optimizer"] for r in parallel.rows()])
+
+
 def test_judging_path_compare_export_calibrate_runtime(comparison, tmp_path):
     start = tmp_path / "START.json"
     written = export_comparison(comparison, start)
