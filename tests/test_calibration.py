@@ -160,3 +160,20 @@ def test_short_reference_drive_keeps_the_start_suspension():
     assert (result.gain_file.car.ks, result.gain_file.car.cs) == (THESIS_CAR.ks, THESIS_CAR.cs)
     assert "too short" in result.extra["suspension"]
     assert result.gain_file.tyre_force.a == pytest.approx(CAR.ms / CAR.kt, rel=2e-3)
+
+
+def test_blind_uncertainty_matches_the_spread_over_independent_drives():
+    # Twelve drives of one car with known ratios (30 s at 200 Hz, 0.05 m/s^2 of noise): the
+    # stated one-sigma (curvature scaled by the residuals) is neither overconfident nor
+    # uninformative against the spread of the estimates. Measured: stated 0.79 % and
+    # 0.63 %, RMS errors 0.39 % and 0.46 % (ms/kt, mu/kt); a jackknife over five 6 s
+    # segments stated 6.9 % and 5.8 %: the segments' spectra are coarser than the drive's.
+    fs = 200.0
+    a, b = CAR.ms / CAR.kt, CAR.mu / CAR.kt - 1 / (12 * fs * fs)
+    fits = [fit_tyre_ratios([as_drive(one_drive(fs=fs, noise=0.05, seed=seed))], START_RATIOS)
+            for seed in range(12)]
+    errors = np.array([(f.a / a - 1, f.b / b - 1) for f in fits])
+    stated = np.array([(f.a_std / f.a, f.b_std / f.b) for f in fits]).mean(axis=0)
+    spread = np.sqrt(np.mean(errors ** 2, axis=0))
+    assert np.all(stated > 0.8 * spread) and np.all(stated < 4.0 * spread)
+    assert np.all(np.abs(errors) < 3 * stated)
