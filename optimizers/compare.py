@@ -683,14 +683,16 @@ def export_comparison(comparison: Comparison, path: Path) -> list[Path]:
     beats every static optimiser on the held-out changing drives it is the winner: a policy
     file at ``path`` starting from the static winner's gains, and ``NAME.static.json``
     beside it (:func:`optimizers.export.export_policy_winner`). Of several seeds, the run
-    with the lowest training penalty is exported (never chosen on the test drives).
+    with the lowest training penalty is exported (never chosen on the test drives). With
+    both accelerometers another structure's row may be chosen first
+    (:func:`optimizers.structures.export_choice`): then its file alone.
     """
     settings = comparison.settings
     static_name = static_winner(comparison)
     static_run = comparison.best_run(static_name)
     static_held_out = HeldOut.from_test_score(static_run.test, settings)
     policy_name = comparison.policy_wins
-    if comparison.structures is not None and policy_name is None:
+    if comparison.structures is not None:  # the structure first, then observer gains
         choice = export_choice(comparison.structures)
         if choice.row is not comparison.structures.observer:
             write_gain_file(path, choice.row.gain_file)

@@ -283,8 +283,9 @@ def structures_sentence(structures: Structures) -> str:
             f"part, never a test car ({structures.seconds:.1f} s for these rows"
             + (f", with the check set: {structures.check}" if structures.check else "")
             + ")." + "".join(f" Not scored: {s}." for s in structures.skipped))
-    return text + (f" --export writes {choice.row.name} ({choice.row.method}): "
-                   f"{choice.reason}.")
+    written = (f"{choice.row.name} ({choice.row.method})" if choice.row is not
+               structures.observer else "the observer's file (as without these rows)")
+    return text + f" --export writes {written}: {choice.reason}."
 
 
 def has_structures(settings: ProblemSettings) -> bool:
