@@ -19,10 +19,13 @@ nominal by up to 10 %, accelerometer noise 0.02 m/s^2 per sample):
     (:mod:`road_env.kalman`), road class inferred from the acceleration level, noise level
     the scenario's;
   - both accelerometers only: ``tyre-force`` (:class:`road_env.TyreForceRecovery`, the
-    nominal ratios, offline double integration), and the car calibrated blind from each
-    test drive itself (:func:`road_env.calibration.calibrate`: accelerations and speed,
-    never the road): ``tyre-force-calibrated`` and ``observer-calibrated`` (the tuned
-    gains on the calibrated car). A drive the calibration refuses keeps the nominal car.
+    nominal ratios, offline double integration), and the car calibrated blind
+    (:func:`road_env.calibration.calibrate`: accelerations and speed, never the road)
+    from the scenario's training drives of the plant jointly, never a test drive:
+    ``tyre-force-calibrated`` and ``observer-calibrated`` (the tuned gains on the
+    calibrated car). Every drive is of another randomised car, so this learns their
+    common part (a nonlinear plant's equivalent linear rates), not a test drive's own
+    car; if the calibration refuses the drives the nominal car is kept.
 
 Scores, per test drive and then averaged (after 2 s of start-up, before the last 0.5 s,
 both roads through the same zero-phase 4th-order 0.5 Hz high-pass): relative RMS error,
@@ -139,6 +142,12 @@ def evaluate(scenario: dict, plant_name: str, plant, gains: dict[str, np.ndarray
     test = road_env.draw_road_set(np.random.default_rng(args.seed), args.test_roads,
                                   duration=args.duration, fs=args.fs, sensors="both",
                                   randomisation=spec, plant=plant)
+    # Calibration data: training drives of this plant (their own seed), never a test drive.
+    train = road_env.draw_road_set(np.random.default_rng(args.seed + 2000), args.train_roads,
+                                   duration=args.duration, fs=args.fs, sensors="both",
+                                   randomisation=spec, plant=plant)
+    calibration_drives = [Drive(train.measured[i], args.fs, "both", float(train.speeds[i]),
+                                name=f"training drive {i}") for i in range(train.n_roads)]
     rows = []
     for sensors in SENSOR_SETS:
         channels = [0] if sensors == "sprung" else [0, 1]
@@ -159,7 +168,7 @@ def evaluate(scenario: dict, plant_name: str, plant, gains: dict[str, np.ndarray
         estimates["kalman-smoother"] = np.array(smoothed)
         estimates["kalman-filter"] = np.array(filtered)
         if sensors == "both":
-            estimates.update(calibrated_estimates(measured, test.speeds, g, args.fs))
+            estimates.update(calibrated_estimates(measured, calibration_drives, g, args.fs))
         for estimator, estimate in estimates.items():
             rows.append({**scenario, "plant": plant_name, "sensors": sensors,
                          "estimator": estimator,
@@ -168,20 +177,20 @@ def evaluate(scenario: dict, plant_name: str, plant, gains: dict[str, np.ndarray
     return rows
 
 
-def calibrated_estimates(measured: np.ndarray, speeds: np.ndarray, gains: np.ndarray,
+def calibrated_estimates(measured: np.ndarray, drives: list[Drive], gains: np.ndarray,
                          fs: float) -> dict[str, np.ndarray]:
     """Tyre-force (nominal, calibrated) and calibrated-observer roads, both accelerometers;
-    each drive calibrated blind from itself."""
+    the car calibrated blind from ``drives`` (training drives) jointly."""
     start = road_env.GainFile.create(CAR, "both", gains[0], gains[1:], fs)
     nominal = (CAR.ms / CAR.kt, CAR.mu / CAR.kt)
     out: dict[str, list] = {"tyre-force": [], "tyre-force-calibrated": [],
                             "observer-calibrated": []}
-    for accel, speed in zip(measured, speeds, strict=True):
-        try:
-            result = calibrate(start, [Drive(accel, fs, "both", float(speed))])
-            ratios, car = (result.spectrum.a, result.spectrum.b), result.gain_file.car
-        except CalibrationError:
-            ratios, car = nominal, CAR
+    try:
+        result = calibrate(start, drives)
+        ratios, car = (result.spectrum.a, result.spectrum.b), result.gain_file.car
+    except CalibrationError:
+        ratios, car = nominal, CAR
+    for accel in measured:
         for name, pair in (("tyre-force", nominal), ("tyre-force-calibrated", ratios)):
             out[name].append(road_env.TyreForceRecovery(pair, leak=0.0).recover(accel, fs))
         model = road_env.quarter_car_model(car, "both")
@@ -194,7 +203,9 @@ def markdown(rows: list[dict], args: argparse.Namespace, seconds: float) -> str:
     lines = ["# Accuracy report", "",
              f"{args.test_roads} test drives of {args.duration:g} s at {args.fs:g} Hz per "
              f"scenario and plant (seed {args.seed}); gains tuned on {args.train_roads} "
-             f"linear-car drives (seed {args.seed + 1000}). Nominal model: thesis car. "
+             f"linear-car drives (seed {args.seed + 1000}); calibrated cars from "
+             f"{args.train_roads} training drives of each plant (seed {args.seed + 2000}). "
+             f"Nominal model: thesis car. "
              f"Compared after the same zero-phase 0.5 Hz high-pass. Ran in {seconds:.0f} s.",
              "", "## Headline: mean over all scenarios", "",
              "| plant | sensors | estimator | rel. RMS error | correlation | IRI error |",
@@ -321,7 +332,8 @@ def main() -> None:
     # Seconds per stage, measured with --quick on 2 cores under a load of 6 and scaled by
     # the samples each one runs; the first stage of each kind corrects its kind.
     tune_s = 1.2e-5 * args.train_roads * args.duration * args.fs * args.maxfev
-    test_samples = args.test_roads * args.duration * args.fs
+    # The test drives and the plant's training drives (the calibration's data).
+    test_samples = (args.test_roads + args.train_roads) * args.duration * args.fs
     evaluate_s = {"linear": 1.4e-3, "nonlinear": 2.2e-3 / (rtol / 1e-5) ** 0.2,
                   "half car": 1.0e-3}
     stages = [stage for _ in cases for stage in
