@@ -15,6 +15,7 @@ from optimizers import structures
 from optimizers.compare import export_comparison, run_comparison
 from optimizers.problem import ProblemSettings, TestScore
 from optimizers.reporting import caption
+from optimizers.reporting.page import write_page
 from optimizers.structures import (
     OBSERVER_CALIBRATED,
     TYRE_FORCE_CALIBRATED,
@@ -85,6 +86,13 @@ def test_the_structure_rows_are_scored_on_the_same_test_drives(comparison):
     assert structures.calibration_drives == SETTINGS.n_roads
     assert all(math.isfinite(row.check_penalty) for row in structures.rows)
     assert "--export writes" in caption(comparison)
+
+
+def test_the_report_page_names_the_exported_row(comparison, tmp_path):
+    page = write_page(comparison, tmp_path, []).read_text()
+    name = export_choice(comparison.structures).row.name
+    assert f"--export writes <strong>{name}</strong>" in page
+    assert TYRE_FORCE_NOMINAL in page and OBSERVER_CALIBRATED in page
 
 
 def test_processes_give_the_serial_rows(comparison):

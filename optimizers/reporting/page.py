@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from optimizers.reporting.captions import adaptive_caption, caption
 from optimizers.reporting.tables import ADAPTIVE_COLUMNS, Column, comparison_columns
+from optimizers.structures import export_choice
 
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
@@ -91,7 +92,10 @@ def write_page(comparison: Comparison, out: Path, figures: Sequence[Path],
         f"<p>{len(comparison.runs)} optimisers x {len(comparison.seeds)} seeds, budget "
         f"{comparison.budget} penalty evaluations, sensors {html.escape(s.sensors)}, plant "
         f"{html.escape(s.plant)}; ran in {comparison.wall_time:.1f} s. Winner (lowest mean "
-        f"test penalty): <strong>{html.escape(comparison.winner)}</strong>.</p>",
+        f"test penalty): <strong>{html.escape(comparison.winner)}</strong>."
+        + (f" --export writes <strong>{html.escape(export_choice(comparison.structures).row.name)}"
+           f"</strong> (the structure that serves an unseen car best: see the caption)."
+           if comparison.structures is not None else "") + "</p>",
         "<h2>Held-out test drives</h2>",
         html_table(comparison.rows(), comparison_columns(s.bounds.names)),
         f"<p class=caption>{html.escape(caption(comparison))}</p>",
