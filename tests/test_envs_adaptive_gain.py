@@ -146,6 +146,28 @@ def test_same_seed_same_trajectory():
     assert not np.array_equal(trajectory(4), trajectory(5))
 
 
+def test_a_drive_reset_again_by_its_seed_is_the_drive_drawn_afresh():
+    """Drives are kept per seed (the held-out test scores many gains on the same drives):
+    a reset by a seed seen before gives the same drive, scores and generator state as a
+    new environment's first reset by it, whatever came in between."""
+    seen = make()
+    first = seen.evaluate_constant(np.array([3.0, 1.0, 30.0]), 7)
+    seen.reset(seed=8)
+    seen.reset()  # no seed: a new drive from the generator, not cached
+    again = seen.evaluate_constant(np.array([3.0, 1.0, 30.0]), 7)
+    fresh = make()
+    expected = fresh.evaluate_constant(np.array([3.0, 1.0, 30.0]), 7)
+    for result in (first, again):
+        np.testing.assert_array_equal(result.penalties, expected.penalties)
+    np.testing.assert_array_equal(seen.true_highpassed, fresh.true_highpassed)
+    # The generator is where the draw left it: the next unseeded drives agree too.
+    seen.reset(seed=7)
+    fresh.reset(seed=7)
+    seen.reset()
+    fresh.reset()
+    np.testing.assert_array_equal(seen.drive.road, fresh.drive.road)
+
+
 def test_pickled_env_mid_drive_steps_the_same():
     env = make(render_mode="rgb_array")
     env.reset(seed=6)

@@ -43,6 +43,9 @@ __all__ = ["AdaptiveGainEnv", "DriveResult"]
 
 #: Observer simulators kept for reuse (a constant or slowly varying policy hits them).
 _CACHE_SIZE = 32
+#: Drives kept per seed: the held-out test's drives, each scored for many gains (a 60 s
+#: drive at 500 Hz is about 1 MB).
+_DRIVE_CACHE_SIZE = 16
 #: Seconds of past drive drawn before the last window by ``render``.
 _RENDER_HISTORY_S = 5.0
 
@@ -259,6 +262,8 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, (d,), dtype=np.float32)
         self._simulators: dict[tuple[float, ...], _Stage] = {}
         self._drive: SegmentedDrive | None = None
+        #: Drives reset by seed, kept for the next reset with that seed (read-only).
+        self._drives: dict[int, tuple[SegmentedDrive, np.ndarray, np.ndarray, dict]] = {}
 
     def _check_initial_gains(self, initial_gains: Any) -> np.ndarray:
         try:
@@ -356,14 +361,28 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        drive_s = (self.n_windows + 1) * self.window / self.fs  # lead-in + scored windows
-        self._drive = draw_segmented_drive(
-            self.np_random, self.plant, duration=drive_s, fs=self.fs, sensors=self.sensors,
-            car=self.car, randomisation=self.randomisation, segment_s=self.segment_s,
-            transition_s=self.transition_s)
-        # Both roads through the same causal high-pass from rest (both start at 0).
-        self._true_hp = self._filter.simulate(self._drive.road)[0][0]
-        self._reference_power = self._segment_power(self._true_hp)
+        cached = self._drives.get(seed) if seed is not None else None
+        if cached is not None:
+            # The drive of this seed again (static gains or an oracle scored on the same
+            # drives): as drawn before, and the generator where the draw left it.
+            self._drive, self._true_hp, self._reference_power, state = cached
+            self.np_random.bit_generator.state = state
+        else:
+            drive_s = (self.n_windows + 1) * self.window / self.fs  # lead-in + scored
+            self._drive = draw_segmented_drive(
+                self.np_random, self.plant, duration=drive_s, fs=self.fs,
+                sensors=self.sensors, car=self.car, randomisation=self.randomisation,
+                segment_s=self.segment_s, transition_s=self.transition_s)
+            # Both roads through the same causal high-pass from rest (both start at 0).
+            self._true_hp = self._filter.simulate(self._drive.road)[0][0]
+            self._reference_power = self._segment_power(self._true_hp)
+            self._true_hp.setflags(write=False)
+            self._reference_power.setflags(write=False)
+            if seed is not None:
+                if len(self._drives) >= _DRIVE_CACHE_SIZE:
+                    self._drives.pop(next(iter(self._drives)))
+                self._drives[seed] = (self._drive, self._true_hp, self._reference_power,
+                                      self.np_random.bit_generator.state)
         initial = self.initial_gains
         if options and options.get("initial_gains") is not None:
             initial = self._check_initial_gains(options["initial_gains"])
