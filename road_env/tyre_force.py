@@ -183,6 +183,51 @@ class TyreForceRecovery:
         out[:, 1] = self.b + 1.0 / (s + self.leak) ** 2
         return out
 
+    def noise_psd(self, frequencies_hz: np.ndarray, fs: float,
+                  noise_std: tuple[float, float] | float) -> np.ndarray:
+        """One-sided PSD of the recovered road's error from white accelerometer noise.
+
+        Noise white per sample with standard deviation ``sigma`` has the flat one-sided
+        density ``2 sigma^2 / fs`` up to Nyquist; the recovery scales the sprung channel's
+        by ``|a|^2`` and the unsprung channel's by ``|b + L(j w)|^2`` (the leaky double
+        integral, steep at low frequency). The channels' noises are independent, so the
+        densities add. This is the floor no choice of ratios removes: in a band where the
+        road's own density is far above it (the 1-20 Hz band of the judging drives), no
+        linear filter after the recovery removes much of it either (a Wiener gain
+        ``S / (S + N)`` is then close to 1; ``benchmarks/sprung_filter.py``).
+
+        Parameters
+        ----------
+        frequencies_hz : array_like
+            Frequencies in Hz, positive, up to ``fs / 2``.
+        fs : float
+            Sample rate in Hz.
+        noise_std : float or (float, float)
+            Noise standard deviation per sample, m/s^2, of (sprung, unsprung) or of both.
+
+        Returns
+        -------
+        numpy.ndarray
+            m^2/Hz, one value per frequency (before the high-pass every road gets).
+
+        Raises
+        ------
+        ValueError
+            If a frequency is not in ``(0, fs / 2]``, ``fs`` is not positive, or a noise
+            level is negative or not finite.
+        """
+        fs = float(fs)
+        if not (math.isfinite(fs) and fs > 0):
+            raise ValueError(f"sample rate must be positive and finite, got {fs!r}")
+        sigma = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,))
+        if not (np.all(np.isfinite(sigma)) and np.all(sigma >= 0)):
+            raise ValueError(f"noise_std must be >= 0 and finite (m/s^2), got {noise_std!r}")
+        freqs = np.asarray(frequencies_hz, dtype=float).reshape(-1)
+        if not (np.all(np.isfinite(freqs)) and np.all(freqs > 0) and np.all(freqs <= fs / 2)):
+            raise ValueError(f"frequencies_hz must be in (0, fs/2] = (0, {fs / 2:g}] Hz")
+        gain = np.abs(self.transfer(freqs)) ** 2
+        return gain @ (2.0 * sigma ** 2 / fs)
+
     def frequency_response(self, frequencies_hz: np.ndarray,
                            plant: StateSpaceModel | QuarterCar) -> np.ndarray:
         """Road-to-recovered-road response ``T(j 2 pi f)`` on a linear ``plant``.

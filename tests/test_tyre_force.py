@@ -115,3 +115,25 @@ def test_bad_input_is_refused_with_the_reason():
         recovery.recover(np.zeros((2, 100)), 0.0)
     with pytest.raises(ValueError, match="sensor set 'both'"):
         recovery.frequency_response([1.0], quarter_car_model(THESIS_CAR, "sprung"))
+
+
+def test_noise_psd_predicts_the_recovered_roads_error_from_white_noise():
+    fs, sigma = 500.0, (0.05, 0.02)
+    recovery = TyreForceRecovery.from_car(QuarterCar(ms=650.0, mu=70.0, ks=12600.0,
+                                                     cs=2250.0, kt=112500.0))
+    noise = np.random.default_rng(3).standard_normal((2, 120 * 500)) * np.array(sigma)[:, None]
+    road = HighPass().zero_phase(recovery.recover(noise, fs), fs)[5000:-5000]
+    f, measured = scipy.signal.welch(road, fs, nperseg=4000)  # 0.125 Hz: the steep low end
+    predicted = recovery.noise_psd(f[1:], fs, sigma)
+    for low, high in ((1.5, 3.0), (3.0, 20.0), (20.0, 200.0)):
+        band = (f[1:] >= low) & (f[1:] < high)
+        assert np.sum(measured[1:][band]) == pytest.approx(np.sum(predicted[band]), rel=0.1)
+    # below ~2 Hz the double-integrated unsprung noise dominates, above it a^2 sigma_s^2
+    sprung_only = recovery.noise_psd([2.0, 10.0], fs, (0.05, 0.0))
+    np.testing.assert_allclose(sprung_only, 2 * (recovery.a * 0.05) ** 2 / fs, rtol=1e-12)
+    both = recovery.noise_psd([1.0, 10.0], fs, sigma)
+    assert both[0] > 2 * sprung_only[0] and both[1] < 1.05 * sprung_only[1]
+    with pytest.raises(ValueError, match="noise_std"):
+        recovery.noise_psd([1.0], fs, -0.1)
+    with pytest.raises(ValueError, match="fs/2"):
+        recovery.noise_psd([300.0], fs, 0.05)
