@@ -177,3 +177,33 @@ def test_blind_uncertainty_matches_the_spread_over_independent_drives():
     spread = np.sqrt(np.mean(errors ** 2, axis=0))
     assert np.all(stated > 0.8 * spread) and np.all(stated < 4.0 * spread)
     assert np.all(np.abs(errors) < 3 * stated)
+
+
+@pytest.mark.parametrize("noise", [0.05, 0.15])
+def test_noise_floor_predicts_the_error_of_the_true_ratios(noise):
+    """Linear car, its own ratios: what remains is the noise, and the prediction (at the
+    noise level estimated from the data) matches the error measured against the road."""
+    import scipy.signal
+
+    from road_env.calibration.noise_floor import noise_floor
+    from road_env.tyre_force import TyreForceRecovery
+
+    fs = 500.0
+    rs = one_drive(road_class="B", speed=12.0, noise=noise, duration=20.0, seed=5)
+    recovery = TyreForceRecovery((CAR.ms / CAR.kt, CAR.mu / CAR.kt - 1 / (12 * fs * fs)))
+    hp = road_env.HighPass()
+    sos = scipy.signal.butter(4, [1.0, 20.0], "bandpass", fs=fs, output="sos")
+    recovered, truth = (scipy.signal.sosfiltfilt(sos, hp.zero_phase(x, fs))[1500:-1500]
+                        for x in (recovery.recover(rs.measured[0], fs), rs.road[0]))
+    measured = np.sqrt(np.sum((recovered - truth) ** 2) / np.sum(truth ** 2))
+    assert measured > 0.01 * noise / 0.05  # the noise dominates this smooth, slow road
+    start = GainFile.create_tyre_force(CAR, fs)
+    result = calibrate(start, [as_drive(rs, name="b12")])
+    assert "noise alone" in result.gain_file.provenance.notes
+    assert any(line.strip().startswith("noise floor") for line in result.summary())
+    predicted = noise_floor(recovery, rs.measured[0], fs, noise)
+    assert predicted == pytest.approx(measured, rel=0.1)
+    sigma = float(result.extra["noise floor"].split("(")[1].split(" m/s^2")[0])
+    assert sigma == pytest.approx(noise, rel=0.1)
+    assert noise_floor(recovery, rs.measured[0], fs, 0.0) == 0.0
+    assert noise_floor(recovery, rs.measured[0], fs, 100.0) == float("inf")

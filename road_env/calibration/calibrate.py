@@ -29,12 +29,14 @@ from road_env.calibration.blind import (
     fit_tyre_ratios,
 )
 from road_env.calibration.drives import CalibrationError, Drive
+from road_env.calibration.noise_floor import BAND_HZ, noise_floor
 from road_env.calibration.reference import (
     RATIO_NAMES,
     car_from_ratios,
     reference_observer_ratios,
     reference_tyre_ratios,
 )
+from road_env.calibration.spectra import accelerometer_noise_std
 from road_env.gainfile import GainFile, Provenance
 from road_env.tyre_force import DEFAULT_LEAK, TyreForceRecovery
 from road_env.vehicle import QuarterCar
@@ -103,6 +105,20 @@ def _describe(drives: tuple[Drive, ...]) -> str:
 def _parameter_text(parameters: dict[str, tuple[float, float]]) -> str:
     return ", ".join(f"{name} = {value:.6g} +- {std:.2g}"
                      for name, (value, std) in parameters.items())
+
+
+def _noise_floor_text(recovery: TyreForceRecovery, drives: tuple[Drive, ...],
+                      highpass, noise_std: float | None) -> str:
+    """The error the accelerometer noise alone leaves on each drive (at the noise level
+    estimated from the sprung channel near Nyquist unless given)."""
+    parts = []
+    for drive in drives:
+        sigma = (accelerometer_noise_std(drive.channel("sprung_accel"), drive.fs)
+                 if noise_std is None else float(noise_std))
+        floor = noise_floor(recovery, drive.accelerations, drive.fs, sigma, highpass)
+        parts.append(f"{floor:.3g} ({sigma:.3g} m/s^2)")
+    return (f"relative RMS error {BAND_HZ[0]:g}-{BAND_HZ[1]:g} Hz from the accelerometer "
+            f"noise alone, per drive: {', '.join(parts)}")
 
 
 def _physical_b(b: float, fs: float) -> float:
@@ -181,9 +197,11 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         kt = car0.ms / a
         car = QuarterCar(ms=car0.ms, mu=_physical_b(b, fs) * kt, ks=ks, cs=cs, kt=kt)
         leak = start.tyre_force.leak if start.method == "tyre-force" else DEFAULT_LEAK
+        recovery = TyreForceRecovery((a, b), leak)
         gain_file = GainFile.create_tyre_force(
-            car, fs, TyreForceRecovery((a, b), leak), highpass=start.highpass,
+            car, fs, recovery, highpass=start.highpass,
             mode=start.filter.mode, latency_samples=start.filter.latency_samples)
+        extra["noise floor"] = _noise_floor_text(recovery, drives, start.highpass, noise_std)
     else:
         if start.method != "observer":
             raise CalibrationError("an observer needs gains (G, H): the start file is a "
@@ -228,6 +246,8 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
     notes = (f"calibrated {method} car, {how}, from {_describe(drives)}; start car "
              f"{car0.as_dict()} (start file sha256 {start.fingerprint()[:12]}); "
              f"{_parameter_text(parameters)}")
+    if "noise floor" in extra:
+        notes += f"; noise floor {extra['noise floor']}"
     if spectrum is not None:
         notes += (f"; spectrum check {spectrum.residual_db_start:.2f} dB -> "
                   f"{spectrum.residual_db:.2f} dB RMS from a power law")
