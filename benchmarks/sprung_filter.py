@@ -12,7 +12,7 @@ without noise (what a filter costs where noise is low; D 25 is the rough road):
 * ``Wiener bound``: the recovered road times ``S / (S + N)``, with ``S`` the true road's
   Welch spectrum and ``N`` the exact noise spectrum (:meth:`TyreForceRecovery.noise_psd` at
   the true noise level): an oracle, the most a stationary linear filter after the recovery
-  can buy (a blind one, with ``S`` and ``N`` estimated, does no better);
+  can buy (a blind one, with ``S`` and ``N`` estimated from the data, can only approach it);
 * ``fusion 10 Hz``: above 10 Hz the body acceleration predicted from the suspension
   instead of measured: ``zs''`` regressed on the doubly and singly integrated relative
   acceleration ``zs'' - zu''`` and generic nonlinear terms (``d, d^2, d^3, v, v [v > 0],
