@@ -1,7 +1,10 @@
 """``cmaes``: pycma's CMA-ES through ask/tell, bounded by cma, restarted until the budget
-is spent: runs from random points of the whole box, stopped once coarsely converged, and a
-last run that polishes the best point found (the gain penalty has several basins and the
-budget is a few hundred evaluations).
+is spent: a space-filling sample of the box first (:mod:`optimizers.sampling`), runs from
+its best points (then from random points), stopped once coarsely converged, and a last run
+that polishes the best point found (the gain penalty has several basins and aliasing bands,
+and the budget is a few hundred evaluations). Measured on ``--quick`` (16 seeds): from
+random points with ``sigma0`` 0.6, 7 of 16 runs tested worse than random search (two at
+G 0.02, H 0.7; others wandered to H ~1e5); from the sample, none did.
 
 pycma draws from numpy's *global* generator and reseeds it when a strategy is created
 (and ``seed=0`` means "from the clock"). So the strategy gets a non-zero seed derived from
@@ -20,6 +23,7 @@ import numpy as np
 
 from optimizers.base import Optimizer, Problem
 from optimizers.registry import registry
+from optimizers.sampling import best_of_sample, check_sampler, next_start, sample_count
 
 __all__ = ["CMAES", "GlobalRandomState", "cma_seed"]
 
@@ -76,14 +80,23 @@ class CMAES(Optimizer):
         Share of the budget kept for a last run from the best point found, with a step an
         eighth of ``sigma0`` and no early stop.
     tolx, tolfun : float
-        A run stops (and the next one starts, from a random point of the whole box) when
-        its steps shrink below ``tolx`` (unit box) or its penalties spread less than
-        ``tolfun``.
+        A run stops (and the next one starts) when its steps shrink below ``tolx`` (unit
+        box) or its penalties spread less than ``tolfun``.
+    sample_fraction : float
+        Share of the budget (at least ``d + 1`` points; counted in the budget) spent first
+        on a space-filling sample, whose best points start the exploring runs; 0: every run
+        starts from a random point.
+    sampler : {"sobol", "lhs", "random"}
+        How the sample covers the box (:func:`optimizers.sampling.space_filling`).
+    separation : float
+        Least distance (unit box) of a run's start from the starts and best points of
+        earlier runs; sample points closer are skipped.
     """
 
-    def __init__(self, sigma0: float = 0.6, popsize: int | None = None,
-                 tolx: float = 5e-2, tolfun: float = 1e-4, growth: int = 1,
-                 polish: float = 0.3) -> None:
+    def __init__(self, sigma0: float = 0.4, popsize: int | None = None,
+                 tolx: float = 0.1, tolfun: float = 1e-4, growth: int = 1,
+                 polish: float = 0.2, sample_fraction: float = 0.3, sampler: str = "sobol",
+                 separation: float = 0.5) -> None:
         if not 0 < sigma0 <= 2:
             raise ValueError(f"cmaes: sigma0 must be in (0, 2] (unit box), got {sigma0!r}")
         if popsize is not None and (isinstance(popsize, bool) or not isinstance(popsize, int)
@@ -97,8 +110,15 @@ class CMAES(Optimizer):
             raise ValueError(f"cmaes: tolfun must be positive, got {tolfun!r}")
         if not 0 <= polish < 1:
             raise ValueError(f"cmaes: polish must be in [0, 1), got {polish!r}")
+        check_sampler("cmaes", sampler, sample_fraction)
+        if isinstance(separation, bool) or not separation >= 0:
+            raise ValueError(f"cmaes: separation must be >= 0, got {separation!r}")
         super().__init__(sigma0=sigma0, popsize=popsize, tolx=tolx, tolfun=tolfun,
-                         growth=growth, polish=polish)
+                         growth=growth, polish=polish, sample_fraction=sample_fraction,
+                         sampler=sampler, separation=separation)
+        self.sample_fraction = float(sample_fraction)
+        self.sampler = sampler
+        self.separation = float(separation)
         self.polish = float(polish)
         self.growth = growth
         self.tolfun = float(tolfun)
@@ -121,6 +141,12 @@ class CMAES(Optimizer):
         # The last share of the budget polishes the best point found: exploring runs stop
         # coarse (tolx) to leave room for restarts, so the best is refined at the end.
         polish = int(self.polish * problem.remaining)
+        # The exploring runs start from the best points of a space-filling sample (the
+        # penalty's aliasing bands make it rough: from a random point a run lands in a poor
+        # basin, or wanders with a wide step to the edge of the box).
+        candidates = list(best_of_sample(problem, sample_count(problem, self.sample_fraction),
+                                         rng, self.sampler))
+        visited: list[np.ndarray] = []
         while problem.remaining > 0:
             seed_r = cma_seed(seed, restart)
             private = GlobalRandomState(seed_r)
@@ -135,9 +161,10 @@ class CMAES(Optimizer):
                        # sensor penalty has two along its G-H ridge).
                        "tolx": 1e-9 if polishing else self.tolx,
                        "tolfun": 1e-12 if polishing else self.tolfun}
-            # Exploring runs start from a random point of the whole box: a run started in
-            # the middle lands in the nearest basin.
-            x0 = problem.best_unit if polishing else rng.uniform(-1.0, 1.0, d)
+            # Then from random points of the whole box once the sample is used up.
+            x0 = None if polishing else next_start(candidates, visited, self.separation)
+            if x0 is None:
+                x0 = problem.best_unit if polishing else rng.uniform(-1.0, 1.0, d)
             sigma = self.sigma0 / 8 if polishing else self.sigma0
             with private:
                 strategy = cma.CMAEvolutionStrategy(x0, sigma, options)
@@ -158,6 +185,8 @@ class CMAES(Optimizer):
             with private:
                 # Why this strategy ended (empty when the budget ended it).
                 self._stats["stops"].append(sorted(strategy.stop()))
+                best = strategy.result.xbest
+            visited += [np.asarray(x0), np.asarray(x0 if best is None else best)]
             restart += 1
             popsize *= self.growth
         self._stats["restarts"] = restart - 1
