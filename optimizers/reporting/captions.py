@@ -11,6 +11,7 @@ import textwrap
 from typing import TYPE_CHECKING
 
 from optimizers.comparison import NEAR_BEST, ORACLE_NAME, REFERENCE_NAME, VERY_NEAR_BEST
+from optimizers.structures import structures_sentence
 
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
@@ -68,9 +69,11 @@ def oracle_sentence(comparison: Comparison) -> str:
         return ""
     best = comparison.best_static_adaptive
     gains = ", ".join(f"{g:.3g}" for g in oracle.base)
-    text = (f" {ORACLE_NAME}: in every window the best of {oracle.grid_size} gains of a log "
-            f"grid (+-1.5 decades about {best}'s [{gains}]), each held from the drive's "
-            f"start, chosen with hindsight of the window's true error: an optimistic bound "
+    sets = (f" and the {oracle.policy_sets} gain sets the policies choose among"
+            if oracle.policy_sets else "")
+    text = (f" {ORACLE_NAME}: in every window the best of {oracle.grid_size} gains, a log "
+            f"grid (+-1.5 decades about {best}'s [{gains}]){sets}, each held from the "
+            f"drive's start, chosen with hindsight of the window's true error: an optimistic bound "
             f"(switching costs nothing), not a policy; {oracle.seconds:.1f} s to score. "
             f"It is {100 * (1 - oracle.score.penalty / comparison._adaptive_mean(best)):.1f} "
             f"% below the best static gains.")
@@ -112,7 +115,9 @@ def caption(comparison: Comparison) -> str:
             + (f" Rows of {', '.join(comparison.policy_names)}: the policy's base static "
                f"gains (nelder-mead on the same budget; its gain file's starting gains); the "
                f"adaptive policy is scored in the second table."
-               if comparison.policy_names else ""))
+               if comparison.policy_names else "")
+            + (structures_sentence(comparison.structures)
+               if comparison.structures is not None else ""))
 
 
 
