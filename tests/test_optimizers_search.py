@@ -110,7 +110,7 @@ def test_global_random_state_swaps_in_and_out():
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"pop_size": 1}, "pop_size"), ({"selection": "roulette"}, "selection"),
-    ({"sbx_prob": 2.0}, "sbx_prob")])
+    ({"sbx_prob": 2.0}, "sbx_prob"), ({"sampling": "sobol"}, "sampling")])
 def test_ga_options_are_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):
         registry.create("ga", **kwargs)
@@ -121,6 +121,28 @@ def test_ga_options_change_the_search(problem):
     small = registry.create("ga", pop_size=8, selection="random").optimize(problem, 40, seed=0)
     assert small.info["generations"] == 5 and default.info["generations"] == 2
     assert not np.array_equal(default.history, small.history)
+
+
+def test_ga_starts_from_a_latin_hypercube(problem):
+    """The first generation fills every stratum of each gain (pymoo's LHS), where the
+    random initial population leaves some empty."""
+    from optimizers.base import Problem
+
+    firsts = {}
+    for sampling in ("lhs", "random"):
+        seen: list[np.ndarray] = []
+
+        def record(gains, seen=seen):
+            seen.append(gains)
+            return np.ones(len(gains))
+
+        recorder = Problem(problem.bounds, record)
+        registry.create("ga", pop_size=20, sampling=sampling).optimize(recorder, 20, seed=0)
+        unit = problem.bounds.to_unit(np.vstack(seen))
+        firsts[sampling] = [len(np.unique(np.floor((u + 1) / 2 * 20).clip(0, 19)))
+                            for u in unit.T]
+    assert firsts["lhs"] == [20] * problem.dimension
+    assert min(firsts["random"]) < 20
 
 
 def test_ga_nelder_mead_shares_one_budget(problem):
