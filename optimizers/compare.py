@@ -251,11 +251,9 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
                 name_runs[i] = Run(run.result, run.test,
                                    held_constant(run.result.gains, label), bounds=run.bounds)
     oracle = None
-    static = [n for n, name_runs in runs.items() if not name_runs[0].result.is_policy]
-    if static:
-        best_static = min(static, key=lambda n: np.mean([r.adaptive.penalty
-                                                          for r in runs[n]]))
-        base = min(runs[best_static], key=lambda r: r.adaptive.penalty).result.gains
+    centre = oracle_centre(runs)
+    if centre is not None:
+        best_static, base = centre
         extra = policies_gain_sets(runs)
         with plan.stage("adaptive oracle", "changing drives: hindsight-best grid gains "
                                            "per window") as stage:
@@ -273,7 +271,7 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
     comparison = Comparison(settings, budget, tuple(seeds), runs,
                             time.perf_counter() - started,
                             (adaptive.n_drives, adaptive.duration), kalman, oracle)
-    if has_structures(settings) and static:
+    if has_structures(settings) and centre is not None:
         name = static_winner(comparison)
         with plan.stage("structures", "tyre-force and calibrated rows") as stage:
             comparison.structures = score_structures(settings, scorer, name,
@@ -381,11 +379,9 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
                     if run.result.is_policy else Run(run.result, run.test, held,
                                                      bounds=run.bounds))
         oracle = None
-        static = [n for n, name_runs in by_name.items() if not name_runs[0].result.is_policy]
-        if static:
-            best_static = min(static, key=lambda n: np.mean([r.adaptive.penalty
-                                                              for r in by_name[n]]))
-            base = min(by_name[best_static], key=lambda r: r.adaptive.penalty).result.gains
+        centre = oracle_centre(by_name)
+        if centre is not None:
+            best_static, base = centre
             grid = adaptive.oracle_grid(base, extra=policies_gain_sets(by_name))
             plan.progress.status("changing drives: hindsight-best grid gains per window")
             oracle_started = time.perf_counter()
@@ -400,6 +396,16 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
                         f"{score.penalty:.4g}", sum(s for _, s in drives))
     return Comparison(settings, budget, tuple(seeds), by_name, time.perf_counter() - started,
                       (adaptive.n_drives, adaptive.duration), kalman, oracle, structures)
+
+
+def oracle_centre(runs: dict[str, list[Run]]) -> tuple[str, np.ndarray] | None:
+    """The static optimiser best on the changing drives and its best run's gains (the
+    oracle grid's centre); None without a static optimiser."""
+    static = [n for n, name_runs in runs.items() if not name_runs[0].result.is_policy]
+    if not static:
+        return None
+    best = min(static, key=lambda n: np.mean([r.adaptive.penalty for r in runs[n]]))
+    return best, min(runs[best], key=lambda r: r.adaptive.penalty).result.gains
 
 
 def policies_gain_sets(runs: dict[str, list[Run]]) -> np.ndarray:
