@@ -57,8 +57,11 @@ from road_env.policy import DenseLayer, MLPPolicy
 
 __all__ = ["DEFAULT_TIMESTEPS", "PPOAdaptiveGain", "export_policy"]
 
-#: Training windows per run in a default comparison (see the module docstring).
-DEFAULT_TIMESTEPS = 8192
+#: Training windows per run in a default comparison (see the module docstring): with a
+#: teacher, 4096 and 8192 windows end alike on the default problem's held-out changing
+#: drives (window penalty 0.04081 and 0.04056, the schedule 0.04084), and the comparison
+#: must fit in 3 minutes on 2 cores.
+DEFAULT_TIMESTEPS = 4096
 #: Policies the actor can be cloned from before PPO (None: from scratch).
 TEACHERS = ("schedule", None)
 #: Domain-separation words of the teacher's and the validation drives' seeds.
