@@ -107,7 +107,7 @@ SENSORS_HELP = ("accelerometers, i.e. which of the two named problems: 'sprung' 
 HELP = __doc__.replace("``", "") + """
 examples:
   python -m optimizers.compare                      every optimiser, default budget and seeds
-  python -m optimizers.compare --quick              a smaller problem, about 90 s of CPU
+  python -m optimizers.compare --quick              a smaller problem, about 80 s of CPU
   python -m optimizers.compare --sensors both       both accelerometers (accuracy set by the model)
   python -m optimizers.compare --sensors both --export START.json
                                                     and the best structure's gain file, the
@@ -582,7 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"a small problem ({QUICK_SETTINGS.n_roads} training drives x "
              f"{QUICK_SETTINGS.duration:g} s at {QUICK_SETTINGS.fs:g} Hz, "
              f"{QUICK_SETTINGS.n_test_roads} test drives), budget {QUICK_BUDGET}, "
-             f"{QUICK_SEEDS} seeds: about 90 s of CPU")
+             f"{QUICK_SEEDS} seeds: about 80 s of CPU, under a minute on 2 cores")
     parser.add_argument(
         "--out", type=Path, default=Path("results/compare"), metavar="DIR",
         help="where the tables (comparison.csv, comparison.md, adaptive.csv, runs.csv), "
