@@ -221,7 +221,7 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
                                             progress=None if optimizer.trains_policy
                                             else evaluated)
                 runs[name].append(Run(result, score_result(scorer, result),
-                                      bounds=bound_marks(problem, result.gains)))
+                                      bounds=result_marks(problem, result)))
                 best = min(best, result.penalty)
                 stage.done(f"{name} seed {seed}: training penalty {result.penalty:.6g}, "
                            f"test {runs[name][-1].test.penalty:.6g} (best so far "
@@ -314,7 +314,7 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
         for future in as_completed(pending):
             name, seed = pending[future]
             result, test, seconds = future.result()
-            runs[name, seed] = Run(result, test, bounds=bound_marks(problem, result.gains))
+            runs[name, seed] = Run(result, test, bounds=result_marks(problem, result))
             best = min(best, result.penalty)
             plan.record(run_kind(name), f"{name} seed {seed}: training penalty "
                         f"{result.penalty:.6g}, test {test.penalty:.6g} (best so far "
@@ -415,6 +415,30 @@ def policies_gain_sets(runs: dict[str, list[Run]]) -> np.ndarray:
             for run in name_runs if run.result.is_policy]
     sets = [s for s in sets if s.size]
     return np.vstack(sets) if sets else np.empty((0, 0))
+
+
+def result_marks(problem: Problem, result: Result) -> str:
+    """A run's gains on a bound (:func:`bound_marks`) and, for a policy, its gain sets on
+    a bound (:func:`gain_set_marks`), "" if none."""
+    marks = [bound_marks(problem, result.gains)]
+    if result.is_policy:
+        marks.append(gain_set_marks(problem, result.policy))
+    return "; ".join(m for m in marks if m)
+
+
+def gain_set_marks(problem: Problem, policy: object) -> str:
+    """How many of the gain sets a policy chooses among (a schedule's cells, a selection
+    policy's choices) lie on a bound, and which bounds; "" if none. Whether such a bound
+    binds is not known here: each cell has its own drives."""
+    sets = policy_gain_sets(policy)
+    if not sets.size:
+        return ""
+    marked = [on_bounds(problem.bounds, gains) for gains in sets]
+    hit = [m for m in marked if m]
+    if not hit:
+        return ""
+    sides = sorted({f"{problem.bounds.names[i]} {side}" for m in hit for i, side in m})
+    return f"{len(hit)} of {len(sets)} gain sets on a bound ({', '.join(sides)})"
 
 
 def bound_marks(problem: Problem, gains: np.ndarray) -> str:

@@ -93,3 +93,28 @@ def test_a_bound_beyond_which_nothing_changes_does_not_bind():
     assert on_bounds(flat, [10.0, 1.0]) == [(0, "high")]
     assert binding_bounds(objective, flat, np.array([10.0, 1.0])) == []
     assert binding_bounds(lambda g: 1.0 / g[:, 0], flat, np.array([10.0, 1.0])) == ["G high"]
+
+
+def test_a_policys_gain_sets_on_a_bound_are_reported():
+    """compare's bounds column names a schedule's cells (or a selection policy's choices)
+    on a bound, beside the static gains' marks."""
+    from optimizers.base import Problem, Result
+    from optimizers.compare import result_marks
+    from road_env.features import FeatureSpec
+    from road_env.policy import SchedulePolicy
+
+    bounds = GainBounds("sprung")
+    problem = Problem(bounds, lambda gains: np.ones(len(gains)))
+    cells = np.array([[[300.0, 1000.0], [1e4, 1e5]], [[100.0, 900.0], [2000.0, 5e4]]])
+    policy = SchedulePolicy(features=FeatureSpec(), bounds=bounds, window_s=1.0,
+                            class_weights=np.zeros(4), class_bias=1.0,
+                            class_grid=np.array([0.0, 1.0]), speed_grid=np.array([10.0, 20.0]),
+                            table=bounds.to_unit(cells.reshape(-1, 2)).reshape(2, 2, 2))
+    result = Result("schedule", 0, np.array([300.0, 1000.0]), 0.1, 1, 1, 0.0, np.ones(1),
+                    policy=policy)
+    assert result_marks(problem, result) == "1 of 4 gain sets on a bound (G high, H_sprung high)"
+    inside = Result("schedule", 0, np.array([300.0, 1000.0]), 0.1, 1, 1, 0.0, np.ones(1),
+                    policy=SchedulePolicy(**{**policy.__dict__,
+                                             "table": bounds.to_unit(np.full((4, 2), 500.0))
+                                             .reshape(2, 2, 2)}))
+    assert result_marks(problem, inside) == ""
