@@ -303,6 +303,15 @@ class Optimizer(abc.ABC):
         #: progress can show it; ``None``: not called.
         self.training_progress: Callable[[int, int], None] | None = None
 
+    def check_positive_ints(self, *names: str) -> None:
+        """ValueError naming the plug-in and the option unless each option of ``names``
+        is a positive integer (``True`` is not one)."""
+        for name in names:
+            value = self.options[name]
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{self.name}: {name} must be a positive integer, "
+                                 f"got {value!r}")
+
     def training_steps(self) -> int:
         """Steps of work besides penalty evaluations in one run (``rl``: timesteps); 0."""
         return 0

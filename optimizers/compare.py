@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import ast
 import contextlib
+import functools
 import math
 import multiprocessing
 import sys
@@ -230,7 +231,7 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
     constant: dict[tuple[float, ...], AdaptiveScore] = {}  # equal gains drive alike
 
     def held_constant(gains: np.ndarray, label: str) -> AdaptiveScore:
-        key = tuple(np.asarray(gains, dtype=float).tolist())
+        key = gains_key(gains)
         if key in constant:
             plan.drop("adaptive constant")
         else:
@@ -250,35 +251,31 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
             else:
                 name_runs[i] = Run(run.result, run.test,
                                    held_constant(run.result.gains, label), bounds=run.bounds)
-    oracle = None
-    centre = oracle_centre(runs)
-    if centre is not None:
-        best_static, base = centre
-        extra = policies_gain_sets(runs)
-        with plan.stage("adaptive oracle", "changing drives: hindsight-best grid gains "
-                                           "per window") as stage:
-            oracle_started = time.perf_counter()
-            grid = adaptive.oracle_grid(base, extra=extra)
-            oracle = OracleScore(adaptive.score_oracle(base, extra=extra), base,
-                                 len(grid), time.perf_counter() - oracle_started,
-                                 len(grid) - len(adaptive.oracle_grid(base)))
-            stage.done(f"oracle: {oracle.grid_size} grid gains about {best_static}'s in "
-                       f"{oracle.seconds:.1f} s, window penalty {oracle.score.penalty:.4g}")
     kalman = None
     if reference:
         with plan.stage("kalman reference", "kalman smoother on the test drives"):
             kalman = kalman_reference(scorer)
-    comparison = Comparison(settings, budget, tuple(seeds), runs,
-                            time.perf_counter() - started,
-                            (adaptive.n_drives, adaptive.duration), kalman, oracle)
-    if has_structures(settings) and centre is not None:
+    comparison = Comparison(settings, budget, tuple(seeds), runs, 0.0,
+                            (adaptive.n_drives, adaptive.duration), kalman)
+    candidates = oracle_candidates(comparison, adaptive)
+    if candidates is not None:
+        best_static, base, grid, policy_sets = candidates
+        with plan.stage("adaptive oracle", "changing drives: hindsight-best grid gains "
+                                           "per window") as stage:
+            oracle_started = time.perf_counter()
+            score = adaptive.score_drives([adaptive.oracle_drive(grid, seed)
+                                           for seed in adaptive.seeds], adaptive=True)
+            comparison.oracle = OracleScore(score, base, len(grid),
+                                            time.perf_counter() - oracle_started, policy_sets)
+            stage.done(oracle_line(comparison.oracle, best_static))
+    if has_structures(settings) and candidates is not None:
         name = static_winner(comparison)
         with plan.stage("structures", "tyre-force and calibrated rows") as stage:
             comparison.structures = score_structures(settings, scorer, name,
                                                      comparison.best_run(name).result.gains)
             stage.done(f"tyre-force and calibrated rows in "
                        f"{comparison.structures.seconds:.1f} s")
-        comparison.wall_time = time.perf_counter() - started
+    comparison.wall_time = time.perf_counter() - started
     return comparison
 
 
@@ -326,7 +323,7 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
         constant_keys: dict[tuple[float, ...], str] = {}
         for (name, seed), run in sorted(runs.items(), key=lambda item: names.index(
                 item[0][0])):
-            key = tuple(np.asarray(run.result.gains, dtype=float).tolist())
+            key = gains_key(run.result.gains)
             if key in constant_keys:
                 plan.drop("adaptive constant")
             else:
@@ -339,13 +336,12 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
                                                                           (name, seed))
         if reference:
             tasks[pool.submit(jobs_module.score_kalman, settings)] = ("kalman", None)
-        static_names = [n for n in names if not runs[n, seeds[0]].result.is_policy]
-        if has_structures(settings) and static_names:
-            winner = min(static_names, key=lambda n: np.mean([runs[n, s].test.penalty
-                                                               for s in seeds]))
-            gains = min((runs[winner, s] for s in seeds),
-                        key=lambda r: r.result.penalty).result.gains
-            tasks[pool.submit(jobs_module.score_structures, settings, winner, gains,
+        tested = Comparison(settings, budget, tuple(seeds),
+                            {name: [runs[name, seed] for seed in seeds] for name in names}, 0.0)
+        if has_structures(settings) and len(tested.policy_names) < len(names):
+            winner = static_winner(tested)
+            tasks[pool.submit(jobs_module.score_structures, settings, winner,
+                              tested.best_run(winner).result.gains,
                               structure_rows.CHECK_DRIVES)] = ("structures", None)
         constant: dict[tuple[float, ...], AdaptiveScore] = {}
         policy: dict[tuple[str, int], AdaptiveScore] = {}
@@ -373,39 +369,53 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
         for name in names:
             for seed in seeds:
                 run = runs[name, seed]
-                held = constant[tuple(np.asarray(run.result.gains, dtype=float).tolist())]
+                held = constant[gains_key(run.result.gains)]
                 by_name[name].append(
                     Run(run.result, run.test, policy[name, seed], held, run.bounds)
                     if run.result.is_policy else Run(run.result, run.test, held,
                                                      bounds=run.bounds))
-        oracle = None
-        centre = oracle_centre(by_name)
-        if centre is not None:
-            best_static, base = centre
-            grid = adaptive.oracle_grid(base, extra=policies_gain_sets(by_name))
+        comparison = Comparison(settings, budget, tuple(seeds), by_name, 0.0,
+                                (adaptive.n_drives, adaptive.duration), kalman,
+                                structures=structures)
+        candidates = oracle_candidates(comparison, adaptive)
+        if candidates is not None:
+            best_static, base, grid, policy_sets = candidates
             plan.progress.status("changing drives: hindsight-best grid gains per window")
             oracle_started = time.perf_counter()
-            drives = list(pool.map(jobs_module.score_oracle_drive,
-                                   *zip(*[(settings, adaptive_test, grid, seed)
-                                          for seed in adaptive.seeds], strict=True)))
+            drives = list(pool.map(functools.partial(jobs_module.score_oracle_drive,
+                                                     settings, adaptive_test, grid),
+                                   adaptive.seeds))
             score = adaptive.score_drives([d for d, _ in drives], adaptive=True)
-            oracle = OracleScore(score, base, len(grid), time.perf_counter() - oracle_started,
-                                 len(grid) - len(adaptive.oracle_grid(base)))
-            plan.record("adaptive oracle", f"oracle: {oracle.grid_size} grid gains about "
-                        f"{best_static}'s in {oracle.seconds:.1f} s, window penalty "
-                        f"{score.penalty:.4g}", sum(s for _, s in drives))
-    return Comparison(settings, budget, tuple(seeds), by_name, time.perf_counter() - started,
-                      (adaptive.n_drives, adaptive.duration), kalman, oracle, structures)
+            comparison.oracle = OracleScore(score, base, len(grid),
+                                            time.perf_counter() - oracle_started, policy_sets)
+            plan.record("adaptive oracle", oracle_line(comparison.oracle, best_static),
+                        sum(s for _, s in drives))
+    comparison.wall_time = time.perf_counter() - started
+    return comparison
 
 
-def oracle_centre(runs: dict[str, list[Run]]) -> tuple[str, np.ndarray] | None:
-    """The static optimiser best on the changing drives and its best run's gains (the
-    oracle grid's centre); None without a static optimiser."""
-    static = [n for n, name_runs in runs.items() if not name_runs[0].result.is_policy]
-    if not static:
+def gains_key(gains: np.ndarray) -> tuple[float, ...]:
+    """Physical gains as a dict key: equal gains drive the changing drives alike."""
+    return tuple(np.asarray(gains, dtype=float).tolist())
+
+
+def oracle_candidates(comparison: Comparison, adaptive: AdaptiveTest
+                      ) -> tuple[str, np.ndarray, np.ndarray, int] | None:
+    """The oracle's candidates: the static optimiser best on the changing drives, its best
+    run's gains (the grid's centre), the grid with the policies' gain sets, and how many
+    of those sets it added; None without a static optimiser."""
+    best = comparison.best_static_adaptive
+    if best is None:
         return None
-    best = min(static, key=lambda n: np.mean([r.adaptive.penalty for r in runs[n]]))
-    return best, min(runs[best], key=lambda r: r.adaptive.penalty).result.gains
+    base = min(comparison.runs[best], key=lambda r: r.adaptive.penalty).result.gains
+    grid = adaptive.oracle_grid(base, extra=policies_gain_sets(comparison.runs))
+    return best, base, grid, len(grid) - len(adaptive.oracle_grid(base))
+
+
+def oracle_line(oracle: OracleScore, centre_name: str) -> str:
+    """The oracle's progress line."""
+    return (f"oracle: {oracle.grid_size} grid gains about {centre_name}'s in "
+            f"{oracle.seconds:.1f} s, window penalty {oracle.score.penalty:.4g}")
 
 
 def policies_gain_sets(runs: dict[str, list[Run]]) -> np.ndarray:

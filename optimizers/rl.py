@@ -202,12 +202,6 @@ class _GlobalRandomness:
         torch.set_num_threads(self._threads)
 
 
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"rl: {name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 @registry.register("rl")
 class PPOAdaptiveGain(Optimizer):
     """PPO (stable-baselines3) on ``AdaptiveGain-v0`` built from the problem's settings.
@@ -298,9 +292,9 @@ class PPOAdaptiveGain(Optimizer):
         if teacher is not None and residual is not None:
             raise ValueError("rl: residual corrects static base gains, a teacher is a policy: "
                              "give one of them (teacher=None for residual)")
-        for name in ("timesteps", "n_steps", "batch_size", "n_epochs", "typical_drives",
-                     "teacher_windows", "validation_drives", "clone_epochs"):
-            _positive_int(name, self.options[name])
+        self.check_positive_ints("timesteps", "n_steps", "batch_size", "n_epochs",
+                                 "typical_drives", "teacher_windows", "validation_drives",
+                                 "clone_epochs")
         if not all(isinstance(w, (int, np.integer)) and w > 0 for w in net_arch):
             raise ValueError(f"rl: net_arch must be positive layer widths, got {net_arch!r}")
         for name in ("gamma", "gae_lambda"):
@@ -392,11 +386,8 @@ class PPOAdaptiveGain(Optimizer):
         self.vec_normalize = venv if o["normalize"] else None
         if self.vec_normalize is not None:
             self.vec_normalize.training = False
-        if choices is not None:
-            return export_policy(model, self.vec_normalize, env, choices=choices)
-        if base_unit is None:
-            return export_policy(model, self.vec_normalize, env)
-        return export_policy(model, self.vec_normalize, env, base_unit, float(o["residual"]))
+        scale = 1.0 if base_unit is None else float(o["residual"])
+        return export_policy(model, self.vec_normalize, env, base_unit, scale, choices)
 
     def training_steps(self) -> int:
         return int(self.options["timesteps"])

@@ -37,12 +37,6 @@ __all__ = ["GainSchedule"]
 _CELL_WORD = 0x5C4E
 
 
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"schedule: {name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 @registry.register("schedule")
 class GainSchedule(Optimizer):
     """Static gains per (road class, speed) cell, interpolated (see the module docstring).
@@ -81,8 +75,7 @@ class GainSchedule(Optimizer):
         if not float(cell_s) > 3:
             raise ValueError(f"schedule: cell_s must exceed 3 s (2 s of transient and 0.5 s "
                              f"of tail are not scored), got {cell_s!r}")
-        for name in ("n_speeds", "cell_drives", "cell_budget"):
-            _positive_int(name, self.options[name])
+        self.check_positive_ints("n_speeds", "cell_drives", "cell_budget")
         if not float(window_s) > 0:
             raise ValueError(f"schedule: window_s must be positive, got {window_s!r}")
         self._cell_evaluations = 0
