@@ -310,7 +310,7 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
                                options.get(name, {})): (name, seed) for name, seed in order}
         for future in as_completed(pending):
             name, seed = pending[future]
-            result, test, seconds = future.result()
+            (result, test), seconds = future.result()
             runs[name, seed] = Run(result, test, bounds=result_marks(problem, result))
             best = min(best, result.penalty)
             plan.record(run_kind(name), f"{name} seed {seed}: training penalty "

@@ -12,10 +12,11 @@ processes and the order in which they finish (``tests/test_optimizers_jobs.py``)
 from __future__ import annotations
 
 import contextlib
+import functools
 import multiprocessing
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from functools import lru_cache
 from typing import Any
@@ -79,58 +80,62 @@ def _adaptive(settings: ProblemSettings, drives: int, duration: float) -> Adapti
     return AdaptiveTest(settings, drives, duration)
 
 
+def _timed(task: Callable[..., Any]) -> Callable[..., tuple[Any, float]]:
+    """A task that also returns the seconds it took in its process (for the progress)."""
+    @functools.wraps(task)
+    def timed(*args: Any) -> tuple[Any, float]:
+        started = time.perf_counter()
+        value = task(*args)
+        return value, time.perf_counter() - started
+
+    return timed
+
+
+@_timed
 def run_optimizer(settings: ProblemSettings, name: str, seed: int, budget: int,
-                  options: dict) -> tuple[Result, TestScore, float]:
-    """One run of optimiser ``name`` with ``seed`` on the training problem, its static
-    gains' score on the held-out test drives, and the seconds both took."""
-    started = time.perf_counter()
-    optimizer = registry.create(name, **options)
-    result = optimizer.optimize(_problem(settings), budget, seed)
-    test = _scorer(settings).score(result.gains)
-    return result, test, time.perf_counter() - started
+                  options: dict) -> tuple[Result, TestScore]:
+    """One run of optimiser ``name`` with ``seed`` on the training problem and its static
+    gains' score on the held-out test drives (and the seconds both took)."""
+    result = registry.create(name, **options).optimize(_problem(settings), budget, seed)
+    return result, _scorer(settings).score(result.gains)
 
 
+@_timed
 def score_constant(settings: ProblemSettings, adaptive_test: tuple[int, float],
-                   gains: np.ndarray) -> tuple[AdaptiveScore, float]:
-    """Static gains held on the held-out changing drives, and seconds."""
-    started = time.perf_counter()
-    score = _adaptive(settings, *adaptive_test).score_constant(gains)
-    return score, time.perf_counter() - started
+                   gains: np.ndarray) -> AdaptiveScore:
+    """Static gains held on the held-out changing drives (and seconds)."""
+    return _adaptive(settings, *adaptive_test).score_constant(gains)
 
 
+@_timed
 def score_policy(settings: ProblemSettings, adaptive_test: tuple[int, float], policy: Any,
-                 initial_gains: np.ndarray) -> tuple[AdaptiveScore, float]:
-    """A policy adapting on the held-out changing drives, and seconds."""
-    started = time.perf_counter()
-    score = _adaptive(settings, *adaptive_test).score_policy(policy, initial_gains)
-    return score, time.perf_counter() - started
+                 initial_gains: np.ndarray) -> AdaptiveScore:
+    """A policy adapting on the held-out changing drives (and seconds)."""
+    return _adaptive(settings, *adaptive_test).score_policy(policy, initial_gains)
 
 
+@_timed
 def score_oracle_drive(settings: ProblemSettings, adaptive_test: tuple[int, float],
-                       grid: np.ndarray, seed: int) -> tuple[DriveResult, float]:
+                       grid: np.ndarray, seed: int) -> DriveResult:
     """One changing drive of the hindsight oracle
-    (:meth:`optimizers.adaptive.AdaptiveTest.oracle_drive`), and seconds."""
-    started = time.perf_counter()
-    drive = _adaptive(settings, *adaptive_test).oracle_drive(grid, seed)
-    return drive, time.perf_counter() - started
+    (:meth:`optimizers.adaptive.AdaptiveTest.oracle_drive`) (and seconds)."""
+    return _adaptive(settings, *adaptive_test).oracle_drive(grid, seed)
 
 
-def score_kalman(settings: ProblemSettings) -> tuple[Any, float]:
-    """The Kalman smoother's reference row on the test drives, and seconds."""
+@_timed
+def score_kalman(settings: ProblemSettings) -> Any:
+    """The Kalman smoother's reference row on the test drives (and seconds)."""
     from optimizers.reference import kalman_reference
 
-    started = time.perf_counter()
-    reference = kalman_reference(_scorer(settings))
-    return reference, time.perf_counter() - started
+    return kalman_reference(_scorer(settings))
 
 
+@_timed
 def score_structures(settings: ProblemSettings, name: str, gains: np.ndarray,
-                     check_drives: int) -> tuple[Any, float]:
+                     check_drives: int) -> Any:
     """The tyre-force and calibrated rows (:func:`optimizers.structures.score_structures`)
-    about observer winner ``name``'s ``gains``, and seconds."""
+    about observer winner ``name``'s ``gains`` (and seconds)."""
     from optimizers import structures
 
-    started = time.perf_counter()
-    rows = structures.score_structures(settings, _scorer(settings), name, gains,
+    return structures.score_structures(settings, _scorer(settings), name, gains,
                                        check_drives=check_drives)
-    return rows, time.perf_counter() - started
