@@ -211,6 +211,27 @@ def test_constant_policy_and_adaptive_policy_drive_the_same_drive():
     assert from_centre[0] != by_hand[0]
 
 
+@pytest.mark.parametrize("changes, gains", [
+    ({}, [1.0, 3.0, 30.0]), ({}, [50.0, 300.0, 1e4]), ({"sensors": "sprung"}, [400.0, 1e4]),
+    ({"method": "tyre-force"}, [500 / 150000, 50 / 150000, 0.003])])
+def test_evaluate_constant_is_the_constant_step_loop_number_for_number(changes, gains):
+    # evaluate_constant runs all but the last window in one simulation: the same numbers
+    # as stepping the constant action, and the environment left as the loop leaves it.
+    env = make(**changes)
+    fast = env.evaluate_constant(gains, seed=3)
+    action = env.gains_to_action(gains)
+    loop = env.run_policy(lambda _obs: action, 3, env.action_to_gains(action))
+    np.testing.assert_array_equal(fast.penalties, loop.penalties)
+    np.testing.assert_array_equal(fast.relative_rms, loop.relative_rms)
+    np.testing.assert_array_equal(fast.gains, loop.gains)
+    assert fast.total_reward == loop.total_reward and fast.unstable is loop.unstable is False
+    recovered = env.recovered_highpassed
+    env.evaluate_constant(gains, seed=3)
+    np.testing.assert_array_equal(env.recovered_highpassed, recovered)
+    with pytest.raises(RuntimeError, match="drive has ended"):
+        env.step(action)
+
+
 @pytest.mark.parametrize("action, message", [
     ([np.nan, 0.0, 0.0], "finite"),
     ([0.0, 0.0], r"shape \(3,\)"),

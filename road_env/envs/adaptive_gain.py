@@ -328,10 +328,11 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
             self._simulators[key] = stage
         return self._simulators[key]
 
-    def _run_window(self, index: int, stage: _Stage) -> None:
-        """Run window ``index`` (0 is the lead-in) on ``stage``, carrying every state."""
+    def _run_window(self, index: int, stage: _Stage, count: int = 1) -> None:
+        """Run window ``index`` (0 is the lead-in) on ``stage``, carrying every state; with
+        ``count`` the ``count`` windows from ``index`` on, all on ``stage``, in one go."""
         drive = self.drive
-        span = slice(index * self.window, (index + 1) * self.window)
+        span = slice(index * self.window, (index + count) * self.window)
         measured = drive.measured[:, span]
         simulator = stage.simulator
         q = stage.h @ measured
@@ -447,10 +448,7 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
             terminated, truncated = True, False
         else:
             self._run_window(index, stage)
-            error_energy = float(np.sum((self._recovered_hp[span] - true) ** 2))
-            penalty = (error_energy / reference_energy if reference_energy > 0
-                       else UNSTABLE_PENALTY)
-            penalty = min(penalty, UNSTABLE_PENALTY) if np.isfinite(penalty) else UNSTABLE_PENALTY
+            penalty, error_energy = self._window_penalty(span, reference_energy)
             info |= {"penalty": penalty, "error_energy": error_energy,
                      "true_energy": true_energy, "reference_energy": reference_energy,
                      "relative_rms": float(np.sqrt(penalty))}
@@ -459,6 +457,13 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         self._unit, self._done = clipped, terminated or truncated
         self._last_info = info
         return self._observation(index, clipped), float(reward), terminated, truncated, info
+
+    def _window_penalty(self, span: slice, reference_energy: float) -> tuple[float, float]:
+        """``(penalty, error energy)`` of the window ``span`` already run."""
+        error_energy = float(np.sum((self._recovered_hp[span] - self._true_hp[span]) ** 2))
+        penalty = error_energy / reference_energy if reference_energy > 0 else UNSTABLE_PENALTY
+        penalty = min(penalty, UNSTABLE_PENALTY) if np.isfinite(penalty) else UNSTABLE_PENALTY
+        return penalty, error_energy
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -513,7 +518,32 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         Static gains (from an optimiser on ``GainSelection-v0``, say) and an adaptive
         policy compare on the same drives when both run on the same seeds. The gains are
         clipped into the bounds, as an action would be. This resets the environment.
+
+        The same numbers as ``run_policy`` with a constant action, the lead-in on its gains
+        too (``tests/test_envs_adaptive_gain.py``), about 10x faster: the gains never
+        change, so every window but the last runs in one simulation and no observation is
+        computed (the oracle and the held-out test score many gains on the same drives).
         """
         action = self.gains_to_action(np.asarray(gains, dtype=float))
-        # The lead-in too: the gains every window runs (the float32 action's).
-        return self.run_policy(lambda _observation: action, seed, self.action_to_gains(action))
+        physical = self.action_to_gains(action)  # the float32 action's gains
+        self.reset(seed=seed, options={"initial_gains": physical})
+        stage = self._observer(physical)
+        n = self.n_windows
+        penalties = np.empty(n)
+        if stage.simulator is not None and n > 1:
+            self._run_window(1, stage, n - 1)
+            for index in range(1, n):
+                span = slice(index * self.window, (index + 1) * self.window)
+                reference = float(np.sum(self._reference_power[span]))
+                penalties[index - 1] = self._window_penalty(span, reference)[0]
+            self._index = n - 1
+        # The last window through step(): the environment ends as the loop leaves it.
+        rewards = [-p for p in penalties[:self._index]]
+        _, reward, _, _, info = self.step(action)
+        done = self._index
+        penalties[done - 1] = info["penalty"]
+        rewards.append(reward)
+        penalties = penalties[:done]
+        rms = np.sqrt(penalties)
+        return DriveResult(float(np.sum(rewards)), penalties, rms,
+                           np.repeat(info["gains"][None, :], done, axis=0), info["unstable"])
