@@ -11,8 +11,10 @@ adaptive table scores on), and the window penalties are kept. Then, with hindsig
   policy that knew the condition exactly could at most reach with static gains per cell.
 
 Run:  PYTHONPATH=$PWD python benchmarks/eval_adaptive_headroom.py [--drives 8]
-          [--classes ABCD]
-(8 drives x 143 gains: about 4 min on one core.)
+          [--classes ABCD] [--per-decade 2] [--reference G,H]
+(8 drives x 143 gains: about 10 s on one core; ``--per-decade 4``, 525 gains, 40 s.)
+``--reference`` adds the window penalty of given static gains (the comparison's best static
+row, say) and each bound against it.
 """
 
 from __future__ import annotations
@@ -26,9 +28,9 @@ import road_env
 from optimizers.adaptive import AdaptiveTest
 from optimizers.problem import ProblemSettings, single_threaded_blas
 
-#: The grid: half-decade steps over the gains the default problems' optima span.
-G_GRID = np.logspace(-1.5, 3.5, 11)
-H_GRID = np.logspace(-1.5, 4.5, 13)
+#: The grid's span (decades of G and H): the gains the default problems' optima span.
+G_DECADES = (-1.5, 3.5)
+H_DECADES = (-1.5, 4.5)
 SPEED_BINS = (12.0, 20.0)
 
 
@@ -36,12 +38,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--drives", type=int, default=8)
     parser.add_argument("--classes", default="ABCD", help="ISO 8608 classes of the drives")
+    parser.add_argument("--per-decade", type=int, default=2, help="grid points per decade")
+    parser.add_argument("--reference", default=None, metavar="G,H",
+                        help="static gains to state the bounds against as well")
     args = parser.parse_args()
+    axes = [np.logspace(low, high, round((high - low) * args.per_decade) + 1)
+            for low, high in (G_DECADES, H_DECADES)]
+    reference = (None if args.reference is None
+                 else np.array([float(v) for v in args.reference.split(",")]))
     single_threaded_blas()
     settings = ProblemSettings(sensors="sprung", randomisation=road_env.Randomisation(
         road_classes=tuple(args.classes)))
     test = AdaptiveTest(settings, args.drives)
-    grid = np.array([[g, h] for g in G_GRID for h in H_GRID])
+    grid = np.array([[g, h] for g in axes[0] for h in axes[1]])
+    if reference is not None:
+        grid = np.vstack([grid, reference])
     started = time.perf_counter()
     penalties, conditions = [], []
     for i, seed in enumerate(test.seeds):
@@ -76,10 +87,15 @@ def main() -> None:
           f"{len(grid)} grid gains")
     print(f"best static gains of the grid: G {grid[best][0]:.4g}, H {grid[best][1]:.4g}, "
           f"window penalty {static[best]:.5f}")
+    if reference is not None:
+        print(f"reference static gains: G {reference[0]:.4g}, H {reference[1]:.4g}, window "
+              f"penalty {static[-1]:.5f}")
     for name, value in (("per window", per_window), ("per segment", per_segment),
                         ("per condition", per_condition)):
+        against = ("" if reference is None else
+                   f"; {100 * (1 - value / static[-1]):.1f} % below the reference")
         print(f"hindsight best {name:<14} {value:.5f}  ({100 * (1 - value / static[best]):.1f} "
-              f"% below the best static gains)")
+              f"% below the best static gains{against})")
     print("\nper condition (class, speed bin <12 / 12-20 / >20 m/s): windows, best gains, "
           "penalty, the static pair's")
     for key in sorted(cells):

@@ -22,6 +22,7 @@ import sys
 import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,7 @@ from optimizers.structures import export_choice, has_structures, score_structure
 from road_env.envs.plant import PLANTS
 from road_env.gainfile import write_gain_file
 from road_env.progress import Plan
+from road_env.roads import ISO_CLASSES
 from road_env.statespace import SENSOR_SETS
 
 __all__ = [
@@ -551,6 +553,19 @@ def _seeds(text: str) -> list[int]:
     return seeds
 
 
+def _classes(text: str) -> tuple[str, ...]:
+    """``"ABCDEF"`` or ``"A-F"`` -> ``("A", ..., "F")``, ISO 8608 classes in order."""
+    letters = text.strip().upper()
+    if len(letters) == 3 and letters[1] == "-" and {letters[0], letters[2]} <= set(ISO_CLASSES):
+        first, last = ISO_CLASSES.index(letters[0]), ISO_CLASSES.index(letters[2])
+        letters = "".join(ISO_CLASSES[first:last + 1])
+    if not letters or not set(letters) <= set(ISO_CLASSES) or len(set(letters)) != len(letters):
+        raise argparse.ArgumentTypeError(f"--classes takes distinct ISO 8608 classes "
+                                         f"{ISO_CLASSES[0]}-{ISO_CLASSES[-1]}, as ABCD or A-F, "
+                                         f"got {text!r}")
+    return tuple(sorted(letters, key=ISO_CLASSES.index))
+
+
 def _positive(text: str) -> int:
     try:
         value = int(text)
@@ -598,6 +613,11 @@ def build_parser() -> argparse.ArgumentParser:
              "half car (bounce and pitch, wheelbase delay); the observer always runs the "
              "nominal linear car. The changing drives of the second table need a quarter "
              "car: with half-car they use the linear one")
+    parser.add_argument(
+        "--classes", type=_classes, default=None, metavar="ABCD|A-F",
+        help="ISO 8608 road classes of every drive, training, test and changing (default "
+             f"{''.join(ProblemSettings().randomisation.road_classes)}); with A-F the drives "
+             "vary more and adapting the body sensor's gains wins about twice as much")
     parser.add_argument(
         "--penalty", choices=PENALTIES, default="time",
         help="the training penalty: 'time' (default), the time-domain penalty over "
@@ -657,22 +677,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def settings_from_args(parser: argparse.ArgumentParser,
+                       args: argparse.Namespace) -> ProblemSettings:
+    """The problem the parsed flags name (``--quick``, ``--sensors``, ``--method``,
+    ``--plant``, ``--penalty``, ``--fix``, ``--classes``); a bad combination is a usage
+    error."""
+    tyre_force = args.method == "tyre-force"
+    sensors = args.sensors or ("both" if tyre_force else DEFAULT_SENSORS)
+    if tyre_force and sensors != "both":
+        parser.error(f"--method tyre-force needs both accelerometers, got --sensors {sensors}")
+    base = QUICK_SETTINGS if args.quick else ProblemSettings()
+    randomisation = (base.randomisation if args.classes is None else
+                     replace(base.randomisation, road_classes=args.classes))
+    try:
+        return base.with_(sensors=sensors, plant=args.plant, method=args.method,
+                          penalty_kind=args.penalty, fixed=tuple(args.fix),
+                          randomisation=randomisation)
+    except ValueError as exc:
+        flag = "--fix" if "fixed" in str(exc) else "--penalty"
+        parser.error(f"{flag}: {str(exc).partition(': ')[2] or exc}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.workers < 0:
         parser.error(f"--workers must be >= 0, got {args.workers}")
-    tyre_force = args.method == "tyre-force"
-    sensors = args.sensors or ("both" if tyre_force else DEFAULT_SENSORS)
-    if tyre_force and sensors != "both":
-        parser.error(f"--method tyre-force needs both accelerometers, got --sensors {sensors}")
-    try:
-        settings = (QUICK_SETTINGS if args.quick else ProblemSettings()).with_(
-            sensors=sensors, plant=args.plant, method=args.method, penalty_kind=args.penalty,
-            fixed=tuple(args.fix))
-    except ValueError as exc:
-        flag = "--fix" if "fixed" in str(exc) else "--penalty"
-        parser.error(f"{flag}: {str(exc).partition(': ')[2] or exc}")
+    settings = settings_from_args(parser, args)
+    tyre_force = settings.method == "tyre-force"
     budget = args.budget or (QUICK_BUDGET if args.quick else DEFAULT_BUDGET)
     seeds = args.seeds or list(range(QUICK_SEEDS if args.quick else DEFAULT_SEEDS))
     # Policy plug-ins train on drives of observer gains in the full box.

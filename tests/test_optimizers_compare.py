@@ -3,6 +3,7 @@
 import csv
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,13 @@ import pytest
 
 from optimizers import registry
 from optimizers.base import Result
-from optimizers.compare import QUICK_SETTINGS, REFERENCE_NAME, build_parser, main
+from optimizers.compare import (
+    QUICK_SETTINGS,
+    REFERENCE_NAME,
+    build_parser,
+    main,
+    settings_from_args,
+)
 from optimizers.comparison import ORACLE_NAME
 from optimizers.export import HeldOut, export_policy_winner, export_static, static_path
 from optimizers.problem import TestScorer
@@ -22,7 +29,8 @@ from road_env.runtime import StreamingRecoverer
 
 ROOT = Path(__file__).resolve().parents[1]
 FLAGS = ("--optimizers", "--budget", "--seeds", "--quick", "--out", "--export", "--jobs",
-         "--workers", "--scheduler", "--quiet", "--sensors", "--penalty", "--fix", "--help")
+         "--workers", "--scheduler", "--quiet", "--sensors", "--penalty", "--fix", "--classes",
+         "--help")
 PNG = b"\x89PNG\r\n\x1a\n"
 #: The command's default problem: the sprung accelerometer alone.
 QUICK = QUICK_SETTINGS.with_(sensors="sprung")
@@ -122,10 +130,34 @@ def test_bad_flags_are_explained(capsys):
                           (["--budget", "0"], "positive integer"),
                           (["--workers", "2", "--scheduler", "tcp://x:1"], "not allowed"),
                           (["--set", "ga.pop_size"], "OPTIMIZER.OPTION=VALUE"),
-                          (["--set", "bfgs.step=1"], "unknown optimiser 'bfgs'")):
+                          (["--set", "bfgs.step=1"], "unknown optimiser 'bfgs'"),
+                          (["--classes", "AJ"], "distinct ISO 8608 classes A-H"),
+                          (["--classes", "ABA"], "distinct ISO 8608 classes A-H"),
+                          (["--classes", ""], "distinct ISO 8608 classes A-H")):
         with pytest.raises(SystemExit):
             parser.parse_args(argv)
         assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text, classes", [("A-F", "ABCDEF"), ("dcab", "ABCD"), ("C", "C"),
+                                           ("b-d", "BCD")])
+def test_classes_flag_takes_a_list_or_a_range_in_iso_order(text, classes):
+    parser = build_parser()
+    args = parser.parse_args(["--quick", "--classes", text])
+    settings = settings_from_args(parser, args)
+    assert settings.randomisation.road_classes == tuple(classes)
+    # Only the classes change: the rest is --quick's problem.
+    assert settings.with_(randomisation=QUICK.randomisation) == QUICK
+
+
+def test_captions_name_the_drives_classes_and_speeds():
+    from optimizers.reporting.captions import conditions
+
+    assert conditions(QUICK) == "ISO classes A-D at 5-30 m/s"
+    one = replace(QUICK.randomisation, road_classes=("C",), speed_range=(12.0, 12.0))
+    assert conditions(QUICK.with_(randomisation=one)) == "ISO class C at 12 m/s"
+    gaps = replace(QUICK.randomisation, road_classes=("A", "C"))
+    assert conditions(QUICK.with_(randomisation=gaps)) == "ISO classes AC at 5-30 m/s"
 
 
 def test_set_passes_options_to_the_optimiser_and_refuses_unknown_ones():

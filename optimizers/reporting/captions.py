@@ -45,13 +45,26 @@ def adaptive_verdict(comparison: Comparison) -> str:
     return " ".join(verdicts) or "No adaptive policy in this comparison."
 
 
+def conditions(settings) -> str:
+    """The drives' road classes and speeds, as a caption says them: "ISO classes A-D at
+    5-30 m/s"."""
+    r = settings.randomisation
+    classes = "".join(r.road_classes)
+    if len(classes) > 2 and classes in "ABCDEFGH":  # a run of classes
+        classes = f"{classes[0]}-{classes[-1]}"
+    low, high = r.speed_range
+    speeds = f"{low:g} m/s" if low == high else f"{low:g}-{high:g} m/s"
+    return f"ISO class{'es' if len(r.road_classes) > 1 else ''} {classes} at {speeds}"
+
+
 def adaptive_caption(comparison: Comparison) -> str:
     n, duration = comparison.adaptive_test
     timesteps = {name: comparison.runs[name][0].result.info.get("timesteps")
                  for name in comparison.policy_names}
     trained = "; ".join(f"{name} trained on {t} windows per seed"
                         for name, t in timesteps.items() if t)
-    return (f"Held-out changing drives: {n} AdaptiveGain-v0 drives x {duration:g} s (speed "
+    return (f"Held-out changing drives: {n} AdaptiveGain-v0 drives x {duration:g} s "
+            f"({conditions(comparison.settings)}; speed "
             f"and road class change every 5-15 s; seeds derived from test seed "
             f"{comparison.settings.test_seed}, never used in training). Static gains run as "
             f"constant policies, policies adapt every 1 s window. Mean window penalty "
@@ -90,7 +103,7 @@ def caption(comparison: Comparison) -> str:
     training = (f"the source's frequency-domain penalty on the nominal car (no drives, "
                 f"{len(s.frequencies_hz)} frequencies)" if s.penalty_kind == "frequency"
                 else f"{s.n_roads} drives x {s.duration:g} s at {s.fs:g} Hz (seed "
-                     f"{s.train_seed})")
+                     f"{s.train_seed}; {conditions(s)})")
     return (f"Training: {training}, sensors {s.sensors}"
             f"{_STRUCTURE.get(s.method, '')}"
             + "".join(f"; {n} fixed at {v:g}" for n, v in s.fixed)
