@@ -21,7 +21,7 @@ import multiprocessing
 import sys
 import time
 from collections.abc import Iterator, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -310,7 +310,7 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
     with jobs_module.open_pool(jobs, settings) as pool:
         pending = {pool.submit(jobs_module.run_optimizer, settings, name, seed, budget,
                                options.get(name, {})): (name, seed) for name, seed in order}
-        for future in as_completed(pending):
+        for future in jobs_module.as_completed_in_flight(pending, plan, jobs):
             name, seed = pending[future]
             (result, test), seconds = future.result()
             runs[name, seed] = Run(result, test, bounds=result_marks(problem, result))
@@ -348,7 +348,7 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
         constant: dict[tuple[float, ...], AdaptiveScore] = {}
         policy: dict[tuple[str, int], AdaptiveScore] = {}
         kalman = structures = None
-        for future in as_completed(tasks):
+        for future in jobs_module.as_completed_in_flight(tasks, plan, jobs):
             kind, key = tasks[future]
             value, seconds = future.result()
             if kind == "constant":

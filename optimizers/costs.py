@@ -95,6 +95,34 @@ def run_kind(name: str) -> str:
     return f"run {name}"
 
 
+def policy_setup_seconds(optimizer: object, costs: UnitCosts,
+                         settings: ProblemSettings) -> float:
+    """Seconds a policy plug-in spends beside its budget and its training steps: the cells
+    of ``schedule`` (each a Nelder-Mead on its own drives), and for ``rl`` with a teacher
+    the teacher's schedule, the windows it drives for the cloning and the validation
+    drives of the cloned, refined and teacher policies. 0 for other plug-ins.
+
+    (With runs side by side in processes no run's time corrects another's estimate until
+    one ends, so these are estimated, not left to the correction.)
+    """
+    from optimizers.schedule import GainSchedule
+
+    options = getattr(optimizer, "options", {})
+    windows = max(1, round(options.get("episode_s") or settings.duration))
+    seconds = 0.0
+    if options.get("teacher") == "schedule":
+        cells = GainSchedule(**options.get("teacher_options", {})).options
+        seconds += (options["teacher_windows"] + 3 * options["validation_drives"] * windows) \
+            * costs.window
+    elif isinstance(optimizer, GainSchedule):
+        cells = options
+    else:
+        return 0.0
+    n_cells = len(settings.randomisation.road_classes) * cells["n_speeds"]
+    data = cells["cell_drives"] * cells["cell_s"] / (settings.n_roads * settings.duration)
+    return seconds + n_cells * cells["cell_budget"] * costs.evaluation * data
+
+
 def comparison_stages(costs: UnitCosts, settings: ProblemSettings, names: Sequence[str],
                       budget: int, seeds: Sequence[int], options: dict[str, dict],
                       adaptive_test: tuple[int, float],
@@ -109,6 +137,7 @@ def comparison_stages(costs: UnitCosts, settings: ProblemSettings, names: Sequen
         if steps:  # its training, and its typical gains on a few training drives
             seconds += steps * costs.window * PPO_OVERHEAD + 5 * round(settings.duration) \
                 * costs.window
+        seconds += policy_setup_seconds(optimizer, costs, settings)
         stages += [(run_kind(name), seconds)] * len(seeds)
         if optimizer.trains_policy:
             stages += [("adaptive policy", 2 * windows * costs.window)] * len(seeds)

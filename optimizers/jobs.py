@@ -16,8 +16,8 @@ import functools
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from functools import lru_cache
 from typing import Any
 
@@ -29,8 +29,9 @@ from optimizers.problem import ProblemSettings, TestScore, TestScorer, build_pro
 from optimizers.registry import registry
 from road_env.envs import DriveResult
 
-__all__ = ["MAX_DEFAULT_JOBS", "default_jobs", "open_pool", "run_optimizer", "score_constant",
-           "score_kalman", "score_oracle_drive", "score_policy", "score_structures"]
+__all__ = ["MAX_DEFAULT_JOBS", "as_completed_in_flight", "default_jobs", "open_pool",
+           "run_optimizer", "score_constant", "score_kalman", "score_oracle_drive",
+           "score_policy", "score_structures"]
 
 #: At most this many processes by default: each imports torch (~0.3 GB), and a comparison
 #: has a few dozen tasks.
@@ -44,6 +45,30 @@ def default_jobs() -> int:
     except AttributeError:  # not on Linux
         cpus = os.cpu_count() or 1
     return max(1, min(cpus, MAX_DEFAULT_JOBS))
+
+
+def as_completed_in_flight(futures: Iterable[Future], plan: Any, jobs: int,
+                           poll_s: float = 1.0) -> Iterator[Future]:
+    """The futures of this module's tasks as they complete (``as_completed``), telling
+    ``plan`` (a :class:`road_env.progress.Plan`) every ``poll_s`` about the work in flight.
+
+    The processes have spent ``jobs`` times the wall seconds since the call, less the
+    seconds of the tasks that ended (every task returns ``(value, seconds)``), on the tasks
+    still running: :meth:`Plan.in_flight` counts that as done until their records come, so
+    the ETA holds while nothing has finished (from the setup's rate it grew tenfold).
+    """
+    pending = set(futures)
+    started = time.perf_counter()
+    ended = 0.0
+    while pending:
+        finished, pending = wait(pending, timeout=poll_s, return_when=FIRST_COMPLETED)
+        for future in finished:
+            if future.exception() is None:
+                ended += float(future.result()[1])
+            yield future  # the caller records it (or raises its error)
+        if pending:
+            plan.in_flight(jobs * (time.perf_counter() - started) - ended)
+    plan.in_flight(0.0)  # all recorded: what was guessed in flight was idle time
 
 
 @contextlib.contextmanager

@@ -332,6 +332,7 @@ class Plan:
         self._measured: dict[str, float] = {}
         self._estimated: dict[str, float] = {}
         self._finished = 0.0  # measured seconds of all finished stages
+        self._in_flight = 0.0  # seconds of stages running elsewhere, counted until they end
         self.progress = Progress(1.0, **progress)  # type: ignore[arg-type]
         self.add(stages)
 
@@ -339,7 +340,12 @@ class Plan:
         """Plan more ``(kind, estimated seconds)`` stages (e.g. once their costs are known)."""
         for kind, seconds in stages:
             self._planned.setdefault(kind, []).append(max(float(seconds), 0.0))
-        self.progress.estimate(self._finished, self._finished + self._remaining())
+        self._estimate()
+
+    def _estimate(self) -> None:
+        """The progress from the finished stages, those in flight and the plan's rest."""
+        done = self._finished + self._in_flight
+        self.progress.estimate(done, max(self._finished + self._remaining(), done))
 
     def _factor(self, kind: str, running: tuple[float, float] = (0.0, 0.0)) -> float:
         """Measured over estimated seconds of ``kind`` so far (with ``running``, the
@@ -379,7 +385,7 @@ class Plan:
             self._measured[kind] = self._measured.get(kind, 0.0) + spent
             self._estimated[kind] = self._estimated.get(kind, 0.0) + estimate
             self._finished += spent
-            self.progress.estimate(self._finished, self._finished + self._remaining())
+            self._estimate()
             self.progress.line(stage.result_message or message)
 
     def record(self, kind: str, message: str, seconds: float) -> None:
@@ -396,13 +402,23 @@ class Plan:
         self._measured[kind] = self._measured.get(kind, 0.0) + spent
         self._estimated[kind] = self._estimated.get(kind, 0.0) + estimate
         self._finished += spent
-        self.progress.estimate(self._finished, self._finished + self._remaining())
+        self._in_flight = max(self._in_flight - spent, 0.0)  # that much was this stage's
+        self._estimate()
         self.progress.line(message)
+
+    def in_flight(self, seconds: float) -> None:
+        """Stages are running elsewhere and have spent about ``seconds`` (process-seconds,
+        summed over the processes) so far: counted as done for now, so the ETA does not
+        grow while nothing has finished; a :meth:`record` then counts its stage's seconds
+        as finished and takes them off the work in flight. At most the rest of the plan
+        is counted."""
+        self._in_flight = min(max(float(seconds), 0.0), self._remaining())
+        self._estimate()
 
     def count(self, seconds: float) -> None:
         """Count ``seconds`` of work done outside any stage (a setup) as done."""
         self._finished += max(float(seconds), 0.0)
-        self.progress.estimate(self._finished, self._finished + self._remaining())
+        self._estimate()
 
     def drop(self, kind: str) -> None:
         """Drop the next planned stage of ``kind`` (it will not run, e.g. its result was
@@ -410,7 +426,7 @@ class Plan:
         left = self._planned.get(kind, [])
         if left:
             left.pop(0)
-            self.progress.estimate(self._finished, self._finished + self._remaining())
+            self._estimate()
 
     def close(self) -> None:
         """Close the progress (see :meth:`Progress.close`)."""

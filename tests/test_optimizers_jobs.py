@@ -1,11 +1,13 @@
 """``--jobs``: runs and scores in local processes give the serial comparison, and progress."""
 
 import io
+import time
 
 import numpy as np
 import pytest
 from optimizer_helpers import SMALL
 
+from optimizers import jobs as jobs_module
 from optimizers.compare import run_comparison
 from road_env.progress import Plan
 
@@ -48,6 +50,44 @@ def test_processes_give_the_serial_comparison(serial):
         for seed in (0, 1):
             assert f"{name} seed {seed}: training penalty" in lines
     assert "changing drives: schedule seed 1, adapting" in lines and "oracle:" in lines
+
+
+def test_in_flight_work_counts_until_its_record_replaces_it():
+    with Plan([("run", 2.0), ("run", 2.0)], quiet=True) as plan:
+        plan.in_flight(1.0)  # two runs planned, 1 s spent on them so far
+        assert plan.progress.fraction == pytest.approx(1.0 / 4.0)
+        plan.in_flight(10.0)  # never more than the rest of the plan
+        assert plan.progress.fraction == pytest.approx(1.0)
+        plan.in_flight(3.5)
+        plan.record("run", "first", 3.0)  # what it took, off the work in flight
+        # The factor 3/2 re-estimates the second run (3 s); 0.5 s of it is in flight.
+        assert plan.progress.fraction == pytest.approx(3.5 / 6.0)
+        plan.in_flight(1.5)
+        assert plan.progress.fraction == pytest.approx(4.5 / 6.0)
+
+
+def test_as_completed_in_flight_yields_every_future_and_reports_the_busy_seconds():
+    from concurrent.futures import ThreadPoolExecutor
+
+    class Recorder:
+        def __init__(self) -> None:
+            self.seconds: list[float] = []
+
+        def in_flight(self, seconds: float) -> None:
+            self.seconds.append(seconds)
+
+    plan = Recorder()
+    def task(seconds: float) -> tuple[None, float]:  # as the module's tasks return
+        time.sleep(seconds)
+        return None, seconds
+
+    with ThreadPoolExecutor(2) as pool:
+        futures = [pool.submit(task, t) for t in (0.1, 0.6, 0.3)]
+        done = list(jobs_module.as_completed_in_flight(futures, plan, 2, poll_s=0.02))
+    assert sorted(map(id, done)) == sorted(map(id, futures))
+    # Two workers busy: twice the wall seconds, less the seconds of the tasks that ended.
+    # The peak is just before the 0.6 s task ends: 2 x 0.6 - 0.1 - 0.3 (+ polling slack).
+    assert 0.6 < max(plan.seconds) < 0.95
 
 
 def test_record_counts_work_done_elsewhere():
