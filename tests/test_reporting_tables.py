@@ -38,6 +38,17 @@ def test_terminal_table_fits_100_columns_and_keeps_the_essential_ones():
     assert "0.01709" in reference and " ± " not in reference and reference.endswith("-")
 
 
+def test_a_policys_gain_sets_on_a_bound_do_not_mark_its_base_gains():
+    policy = dict(ROWS[0], optimizer="schedule", G=347.0,
+                  at_bounds="1 of 12 gain sets on a bound (G high, H_sprung high)")
+    both = dict(policy, at_bounds="G high (BINDS); 1 of 12 gain sets on a bound (G high)")
+    table = format_rows([policy, both], comparison_columns(["G", "H_sprung"]), width=100)
+    lines = table.splitlines()
+    first = next(line for line in lines if line.startswith("schedule "))
+    assert " 347 " in first and "(hi)" not in first
+    assert sum("347 (hi)" in line for line in lines) == 1  # the row whose own G is on it
+
+
 def test_a_wide_table_drops_the_highest_priority_columns_first():
     columns = [Column("name", text("optimizer"), left=True),
                Column("a long optional header", number("G", ".3g"), priority=2),
@@ -57,3 +68,22 @@ def test_markdown_has_every_column_and_csv_every_key_at_full_precision(tmp_path)
     assert list(rows[0]) == list(ROWS[0])  # every key of every row
     assert float(rows[0]["test_penalty_mean"]) == ROWS[0]["test_penalty_mean"]
     assert rows[1]["evaluations"] == "" and rows[1]["G"] == "nan"
+
+
+def test_caption_names_every_row_on_a_bound():
+    from optimizers.reporting.captions import bounds_sentence
+
+    class Stub:
+        def __init__(self, rows):
+            self._rows = rows
+
+        def rows(self):
+            return self._rows
+
+    assert "No row's gains" in bounds_sentence(Stub([{"optimizer": "ga", "at_bounds": ""}]))
+    text = bounds_sentence(Stub([{"optimizer": "ga", "at_bounds": "G high (BINDS)"},
+                                 {"optimizer": "nelder-mead", "at_bounds": ""},
+                                 {"optimizer": "schedule",
+                                  "at_bounds": "1 of 12 gain sets on a bound (G high)"}]))
+    assert "ga: G high (BINDS)" in text and "schedule: 1 of 12 gain sets" in text
+    assert "nelder-mead" not in text

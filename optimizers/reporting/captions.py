@@ -130,7 +130,19 @@ def caption(comparison: Comparison) -> str:
                f"adaptive policy is scored in the second table."
                if comparison.policy_names else "")
             + (structures_sentence(comparison.structures)
-               if comparison.structures is not None else ""))
+               if comparison.structures is not None else "")
+            + bounds_sentence(comparison))
+
+
+def bounds_sentence(comparison: Comparison) -> str:
+    """Which rows' gains (or a policy's gain sets) sit on a bound of the box, "" if none:
+    the gain cells mark their own as "(lo)" or "(hi)"."""
+    marked = [f"{row['optimizer']}: {row['at_bounds']}" for row in comparison.rows()
+              if row.get("at_bounds")]
+    if not marked:
+        return " No row's gains sit on a bound of the box."
+    return (" On a bound of the box (best run; 'BINDS': the penalty falls beyond it): "
+            + "; ".join(marked) + ".")
 
 
 
