@@ -110,12 +110,14 @@ SENSORS_HELP = ("accelerometers, i.e. which of the two named problems: 'sprung' 
 HELP = __doc__.replace("``", "") + """
 examples:
   python -m optimizers.compare                      every optimiser, default budget and seeds
-  python -m optimizers.compare --quick              a smaller problem, about 80 s of CPU
+  python -m optimizers.compare --quick              a smaller problem, about 60 s of CPU
   python -m optimizers.compare --sensors both       both accelerometers (accuracy set by the model)
   python -m optimizers.compare --sensors both --export START.json
                                                     and the best structure's gain file, the
                                                     start of python -m road_env.calibrate
   python -m optimizers.compare --method tyre-force  tune the tyre-force recovery (both sensors)
+  python -m optimizers.compare --classes A-F        drives on ISO classes A-F (they vary more:
+                                                    adapting wins about twice as much)
   python -m optimizers.compare --set rl.timesteps=20000   train the RL policy longer
   python -m optimizers.compare --optimizers ga+nelder-mead --penalty frequency --fix G=2
                                                     the source's own protocol (G fixed at 2 1/s,
@@ -636,7 +638,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"a small problem ({QUICK_SETTINGS.n_roads} training drives x "
              f"{QUICK_SETTINGS.duration:g} s at {QUICK_SETTINGS.fs:g} Hz, "
              f"{QUICK_SETTINGS.n_test_roads} test drives), budget {QUICK_BUDGET}, "
-             f"{QUICK_SEEDS} seeds: about 80 s of CPU, under a minute on 2 cores")
+             f"{QUICK_SEEDS} seeds: about 60 s of CPU, 35 s on 2 idle cores")
     parser.add_argument(
         "--out", type=Path, default=Path("results/compare"), metavar="DIR",
         help="where the tables (comparison.csv, comparison.md, adaptive.csv, runs.csv), "
