@@ -87,3 +87,27 @@ def test_caption_names_every_row_on_a_bound():
                                   "at_bounds": "1 of 12 gain sets on a bound (G high)"}]))
     assert "ga: G high (BINDS)" in text and "schedule: 1 of 12 gain sets" in text
     assert "nelder-mead" not in text
+
+
+def test_convergence_draws_the_same_runs_once_named_for_all(tmp_path, monkeypatch):
+    import numpy as np
+
+    from optimizers.base import Result
+    from optimizers.reporting import figures
+
+    def result(name, seed, history):
+        history = np.asarray(history, dtype=float)
+        return Result(name, seed, np.ones(2), float(history.min()), history.size,
+                      history.size, 0.1, np.minimum.accumulate(history))
+
+    shared = [[3.0, 2.0, 1.0], [4.0, 1.5, 1.2]]
+    runs = {name: [result(name, s, h) for s, h in enumerate(shared)]
+            for name in ("nelder-mead", "schedule", "rl")}
+    runs["random"] = [result("random", s, [5.0, 4.0, 3.0]) for s in range(2)]
+    figures_seen = []
+    monkeypatch.setattr(figures, "_save",
+                        lambda fig, path, dpi=120: figures_seen.append(fig) or path)
+    figures.plot_convergence(runs, tmp_path / "c.png")
+    labels = [t.get_text() for t in figures_seen[0].legends[0].get_texts()]
+    assert labels == ["nelder-mead = schedule = rl (1.0e-01)",
+                      "random (2.0e+00)"]

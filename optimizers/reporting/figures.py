@@ -56,14 +56,22 @@ def plot_convergence(runs: Mapping[str, Sequence[Result]], path: Path,
     colours = colours or _colours(list(runs))
     fig, axis = plt.subplots(figsize=(9.5, 4.8), layout="constrained")
     longest = max(r.history.size for results in runs.values() for r in results)
+    # Methods whose runs are the same searches (schedule's and rl's base gains are
+    # nelder-mead's, seed for seed) are one line, named for all: drawn apart, the last
+    # would hide the others.
+    same: dict[tuple[bytes, ...], list[str]] = {}
     for name, results in runs.items():
+        same.setdefault(tuple(r.history.tobytes() for r in results), []).append(name)
+    for names in same.values():
+        name, results = names[0], runs[names[0]]
         length = max(r.history.size for r in results)
         excess = np.vstack([_padded(r.history, length) for r in results]) / best - 1.0
         excess = np.maximum(excess, EXCESS_FLOOR)
         evaluations = np.arange(1, length + 1)
         median = np.median(excess, axis=0)
-        label = f"{name} ({median[-1]:.1e})" if median[-1] > EXCESS_FLOOR else \
-            f"{name} (found the best)"
+        shown = ' = '.join(names)  # one name, or the methods of the same runs
+        label = f"{shown} ({median[-1]:.1e})" if median[-1] > EXCESS_FLOOR else \
+            f"{shown} (found the best)"
         if length < 0.2 * longest:  # a few evaluations only (rl's typical gains)
             label = f"{name}: {length} evals of its typical gains ({median[-1]:.1e})"
         axis.step(evaluations, median, where="post", color=colours[name], linewidth=1.8,

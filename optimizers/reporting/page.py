@@ -26,7 +26,9 @@ __all__ = ["FIGURE_CAPTIONS", "html_table", "write_page"]
 FIGURE_CAPTIONS = {
     "convergence.png": "Convergence: how far above the best training penalty of all runs "
                        "each method's best so far is, against penalty evaluations (log "
-                       "axis; median over seeds bold, each seed thin).",
+                       "axis; median over seeds bold, each seed thin). Methods whose runs "
+                       "are the same searches share a line, named 'a = b' (schedule's and "
+                       "rl's base gains are nelder-mead's runs).",
     "recovery.png": "The winner's recovered road against the true one on a held-out test "
                     "drive (both high-passed), over a few seconds, with the error below.",
     "frequency_response.png": "Road to recovered road on the nominal car for each method's "
