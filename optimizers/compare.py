@@ -784,10 +784,10 @@ def export_comparison(comparison: Comparison, path: Path) -> list[Path]:
         if choice.row is not comparison.structures.observer:
             write_gain_file(path, choice.row.gain_file)
             return [Path(path)]
-    scorer = TestScorer(settings)
+    # settings.highpass, not a TestScorer's: that would simulate the test drives again.
     if policy_name is None:
         return [export_static(path, static_run.result, settings, static_held_out,
-                              scorer.highpass)]
+                              settings.highpass)]
     policy_run = comparison.best_run(policy_name)
     n, duration = comparison.adaptive_test
     policy_held_out = HeldOut(
@@ -796,7 +796,7 @@ def export_comparison(comparison: Comparison, path: Path) -> list[Path]:
         f"class (seeds from test seed {settings.test_seed}); mean window penalty, causal "
         f"high-pass")
     return list(export_policy_winner(path, policy_run.result, static_run.result, settings,
-                                     policy_held_out, static_held_out, scorer.highpass))
+                                     policy_held_out, static_held_out, settings.highpass))
 
 
 if __name__ == "__main__":

@@ -286,11 +286,16 @@ class ProblemSettings:
         """The held-out test drives."""
         return self._roads(self.test_seed, self.n_test_roads)
 
+    @property
+    def highpass(self) -> HighPass:
+        """The high-pass of every penalty and score of the problem (and of its gain files)."""
+        return HighPass()
+
     def penalty(self, road_set: RoadSet) -> TimeDomainPenalty | TyreForcePenalty:
         """The time-domain penalty of the settings' recovery structure on ``road_set``."""
         penalty_class = TyreForcePenalty if self.method == "tyre-force" else TimeDomainPenalty
-        return penalty_class(road_set, self.car, transient_s=self.transient_s,
-                             tail_s=self.tail_s)
+        return penalty_class(road_set, self.car, highpass=self.highpass,
+                             transient_s=self.transient_s, tail_s=self.tail_s)
 
 
 def _checked_fixed(fixed: object, bounds: GainBounds | TyreForceBounds
@@ -466,8 +471,8 @@ class TestScorer:
         self.car = car
         self.method = settings.method
         penalty_class = TyreForcePenalty if self.method == "tyre-force" else TimeDomainPenalty
-        self.penalty = penalty_class(self.road_set_full, car, transient_s=settings.transient_s,
-                                     tail_s=settings.tail_s)
+        self.penalty = penalty_class(self.road_set_full, car, highpass=settings.highpass,
+                                     transient_s=settings.transient_s, tail_s=settings.tail_s)
         if self.method == "tyre-force":
             self.frequency = TyreForceFrequencyPenalty(car, settings.frequencies_hz)
         else:
