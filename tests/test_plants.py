@@ -2,12 +2,16 @@
 where it should and shows its nonlinearities where it should, the half car decouples."""
 
 import math
+import os
+import shutil
+import sysconfig
 
 import numpy as np
 import pytest
 
 import road_env
 from road_env.lti import FOHSystem
+from road_env.plants import nonlinear_quarter_car
 from road_env.plants import (
     DEFAULT_HALF_CAR,
     HalfCar,
@@ -70,7 +74,7 @@ def test_nonlinear_agrees_with_linear_within_the_solver_tolerance():
     The accelerations are ``A[2:] x + B[2:] u``, so their error is at most
     ``|A[2:]| @ state_error``.
     """
-    plant = _linear_config(rtol=1e-7, atol=1e-9)
+    plant = _linear_config(integrator="rk45", rtol=1e-7, atol=1e-9)
     road = _iso_road(3, "B", 3.0)
     response = plant.simulate(road, FS)
     assert response.tyre_force.min() > 0  # no lift-off: the model is linear here
@@ -190,6 +194,8 @@ def test_perturbed_plants_draw_like_the_car():
     (lambda: LinearQuarterCar(sensors="roof"), "sensor set"),
     (lambda: NonlinearQuarterCar(rebound_factor=-1.0), "rebound_factor"),
     (lambda: NonlinearQuarterCar(bump_stop_rate=math.nan), "bump_stop_rate"),
+    (lambda: NonlinearQuarterCar(integrator="euler"), "integrator"),
+    (lambda: NonlinearQuarterCar(max_step=0.0), "max_step"),
     (lambda: HalfCar(a=0.0), "HalfCar.a"),
     (lambda: LinearQuarterCar().measure(np.array([0.0, np.nan]), FS), "finite"),
     (lambda: LinearQuarterCar().measure(np.zeros(5), -1.0), "fs"),
@@ -229,12 +235,65 @@ def test_draw_road_set_with_another_plant_uses_it():
 def test_nonlinear_batch_and_single_drive_agree():
     """The batched right-hand side and the one-drive fast path are the same model."""
     roads = np.stack([_iso_road(13, "D", 2.0), _pothole_road(25.0, 0.08, 0.6)])
-    plant = NonlinearQuarterCar(rtol=1e-8, atol=1e-10)
+    plant = NonlinearQuarterCar(integrator="rk45", rtol=1e-8, atol=1e-10)
     batch = plant.measure(roads, FS)
+    rk4 = NonlinearQuarterCar()
+    rk4_batch = rk4.measure(roads, FS)
     for i in range(2):
         single = plant.measure(roads[i], FS)
         np.testing.assert_allclose(batch[i], single, rtol=0,
                                    atol=1e-4 * np.abs(single).max())
+        np.testing.assert_array_equal(rk4_batch[i], rk4.measure(roads[i], FS))
+
+
+def test_rk4_agrees_with_the_exact_linear_solution():
+    # Every nonlinearity off and no lift-off on this road: RK4 at 0.5 ms steps against the
+    # exact first-order-hold solution, to 1e-7 of the peak (RK45 at its defaults: 1e-4).
+    plant = _linear_config()
+    road = _iso_road(3, "B", 3.0)
+    response = plant.simulate(road, FS)
+    assert response.tyre_force.min() > 0 and plant.substeps(FS) == math.ceil(1 / (FS * 5e-4))
+    exact = road_env.measure(plant.car, "both", road, FS)
+    error = np.abs(response.accelerations - exact).max(axis=-1)
+    assert np.all(error < 1e-7 * np.abs(exact).max(axis=-1))
+    assert response.solver_evaluations == 4 * plant.substeps(FS) * (road.size - 1)
+
+
+def test_rk4_agrees_with_tight_rk45_through_lift_off_and_the_bump_stop():
+    # A rough road at speed and a deep pothole: the tyre leaves the road, the bump stop
+    # hits. RK4 against RK45 at tolerances 1000x tighter than its defaults.
+    for road in (_iso_road(21, "E", 4.0, speed=25.0), _pothole_road(25.0, 0.10, 0.6)):
+        fast = NonlinearQuarterCar().simulate(road, FS)
+        reference = NonlinearQuarterCar(integrator="rk45", rtol=1e-9,
+                                        atol=1e-11).simulate(road, FS)
+        assert reference.airborne.any()
+        peak = np.abs(reference.accelerations).max(axis=-1)
+        error = np.abs(fast.accelerations - reference.accelerations).max(axis=-1)
+        assert np.all(error < 5e-4 * peak)
+
+
+@pytest.mark.skipif(not nonlinear_quarter_car.COMPILED,
+                    reason="road_env._quarter_car not built")
+def test_rk4_in_python_is_the_compiled_kernel_number_for_number():
+    road = _pothole_road(20.0, 0.08, 0.5)[None, :200]
+    constants = NonlinearQuarterCar()._constants()
+    compiled = nonlinear_quarter_car.rk4_states(road, FS, 3, constants, compiled=True)
+    python = nonlinear_quarter_car.rk4_states(road, FS, 3, constants, compiled=False)
+    np.testing.assert_array_equal(python, compiled)
+    assert np.abs(compiled).max() > 0
+
+
+def test_the_rk4_kernel_is_built_where_a_compiler_is():
+    # As road_env._recursion (tests/test_interleaved.py): a failed build must not pass
+    # unnoticed as the 100x slower Python RK4.
+    if os.environ.get("ROAD_ENV_NO_COMPILER") == "1":
+        pytest.skip("ROAD_ENV_NO_COMPILER=1")
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(compiler) is None:
+        pytest.skip(f"no C compiler ({compiler}) here: the Python RK4 runs")
+    assert nonlinear_quarter_car.COMPILED, (
+        f"{compiler} is here but road_env._quarter_car did not build: reinstall with "
+        "`python -m pip install -e . -v` to see why, or set ROAD_ENV_NO_COMPILER=1")
 
 
 def test_penalty_scores_gains_on_a_nonlinear_plant_set():

@@ -12,10 +12,14 @@ tyre pushes on the road, it cannot pull the wheel down. With suspension deflecti
     ms zs'' =  F_spring + F_damper
     mu zu'' = -F_spring - F_damper + F_tyre
 
-The road is linear between its samples (the first-order hold of the linear model), and the
-equations are integrated by :func:`scipy.integrate.solve_ivp` at stated tolerances, all
-drives of a batch in one call. The accelerations are the right-hand side evaluated at the
-sampled states, so they are as accurate as the states.
+The road is linear between its samples (the first-order hold of the linear model). The
+equations are integrated by fixed-step classical Runge-Kutta (``integrator="rk4"``, the
+default: steps of at most ``max_step`` seconds, each inside one sample interval, so every
+stage sees the exact road; compiled in ``road_env/_quarter_car.c``, the same arithmetic in
+Python where it was not built), or by :func:`scipy.integrate.solve_ivp` at stated
+tolerances (``integrator="rk45"``, the reference, some 1700 times slower). The
+accelerations are the right-hand side evaluated at the sampled states, so they are as
+accurate as the states.
 """
 
 from __future__ import annotations
@@ -31,7 +35,73 @@ from road_env.plants.linear import LinearQuarterCar
 from road_env.statespace import _SENSOR_ROWS
 from road_env.vehicle import THESIS_CAR, QuarterCar
 
-__all__ = ["NonlinearQuarterCar", "QuarterCarResponse"]
+try:  # the compiled RK4 (optional: built where the install found a C compiler)
+    from road_env import _quarter_car
+except ImportError:  # pragma: no cover - depends on the install
+    _quarter_car = None
+
+__all__ = ["COMPILED", "INTEGRATORS", "NonlinearQuarterCar", "QuarterCarResponse", "rk4_states"]
+
+#: Whether the compiled RK4 is here (else :func:`rk4_states` runs in Python, ~100x slower).
+COMPILED = _quarter_car is not None
+#: Values of :attr:`NonlinearQuarterCar.integrator`.
+INTEGRATORS = ("rk4", "rk45")
+
+
+def rk4_states(road: np.ndarray, fs: float, substeps: int, constants: tuple[float, ...],
+               compiled: bool | None = None) -> np.ndarray:
+    """Fixed-step RK4 from rest: states ``(n_roads, 4, n_samples)`` of roads
+    ``(n_roads, n_samples)``, ``substeps`` steps per sample interval, force-law
+    ``constants`` as :meth:`NonlinearQuarterCar._constants` gives them.
+
+    The compiled kernel where it was built (``compiled=None``: if available), else the same
+    arithmetic, operation for operation, in Python floats (``tests/test_plants.py`` checks
+    that the two agree to rounding).
+    """
+    road = np.ascontiguousarray(road, dtype=float)
+    states = np.zeros((road.shape[0], 4, road.shape[1]))
+    if compiled is None:
+        compiled = COMPILED
+    if compiled:
+        if _quarter_car is None:
+            raise RuntimeError("road_env._quarter_car was not built (no C compiler at install)")
+        _quarter_car.rk4(road, float(fs), int(substeps),
+                         np.ascontiguousarray(constants, dtype=float), states)
+        return states
+    ks, cubic, bump, gap, c_comp, c_reb, kt, floor, inv_ms, inv_mu = constants
+
+    def rhs(zs: float, zu: float, vs: float, vu: float, zr: float
+            ) -> tuple[float, float, float, float]:
+        d, v = zu - zs, vu - vs
+        force = d * (ks + cubic * d * d) + (c_comp if v > 0 else c_reb) * v
+        if bump != 0.0 and d > gap:
+            force += bump * (d - gap)
+        tyre = kt * (zr - zu)
+        if tyre < floor:
+            tyre = floor
+        return vs, vu, force * inv_ms, (tyre - force) * inv_mu
+
+    h = 1.0 / (fs * substeps)
+    fraction = 1.0 / substeps
+    for r, values in enumerate(road.tolist()):
+        y = [0.0, 0.0, 0.0, 0.0]
+        out = [[0.0] * len(values) for _ in range(4)]
+        for k in range(len(values) - 1):
+            start, rise = values[k], values[k + 1] - values[k]
+            for j in range(substeps):
+                a = j * fraction
+                z0, z_half = start + a * rise, start + (a + 0.5 * fraction) * rise
+                z1 = start + (a + fraction) * rise
+                k1 = rhs(*y, z0)
+                k2 = rhs(*(y[i] + 0.5 * h * k1[i] for i in range(4)), z_half)
+                k3 = rhs(*(y[i] + 0.5 * h * k2[i] for i in range(4)), z_half)
+                k4 = rhs(*(y[i] + h * k3[i] for i in range(4)), z1)
+                y = [y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                     for i in range(4)]
+            for i in range(4):
+                out[i][k + 1] = y[i]
+        states[r] = out
+    return states
 
 
 @dataclass(frozen=True)
@@ -87,13 +157,20 @@ class NonlinearQuarterCar:
     tyre_lift_off : bool
         Whether the tyre force is clipped at zero total contact force (default True).
         False makes an ideal tyre that can pull, for comparison only.
+    integrator : {"rk4", "rk45"}
+        ``"rk4"`` (default): fixed-step classical Runge-Kutta, ``ceil(1 / (fs max_step))``
+        steps per sample interval. ``"rk45"``: :func:`scipy.integrate.solve_ivp` at
+        ``rtol``, ``atol`` (the reference; ``benchmarks/bench_plants.py`` gives both costs).
+    max_step : float
+        Longest RK4 step, s (default 0.5 ms: the accelerations agree with the exact linear
+        solution, where the car is linear, to about 1e-8 of their peak, and with RK45 at
+        tolerances 1000x tighter than its defaults through tyre lift-off and the bump stop
+        to about 1e-4, closer than RK45 at its defaults comes; ``tests/test_plants.py``).
     rtol, atol : float
-        Relative and absolute tolerances of :func:`scipy.integrate.solve_ivp` (RK45, at
-        most one road sample per step); ``atol`` in m on the displacements, ``10 atol`` in
-        m/s on the velocities.
+        Relative and absolute tolerances of RK45 (at most one road sample per step);
+        ``atol`` in m on the displacements, ``10 atol`` in m/s on the velocities.
         Defaults 1e-6 and 1e-8: the accelerations then agree with the exact linear
-        solution (where the car is linear) to about 1e-4 of their peak, well inside a MEMS
-        accelerometer's noise; ``benchmarks/bench_plants.py`` gives the cost.
+        solution to about 1e-4 of their peak, well inside a MEMS accelerometer's noise.
 
     Notes
     -----
@@ -110,6 +187,8 @@ class NonlinearQuarterCar:
     bump_stop_gap: float = 0.06
     bump_stop_rate: float = 10.0
     tyre_lift_off: bool = True
+    integrator: str = "rk4"
+    max_step: float = 5e-4
     rtol: float = 1e-6
     atol: float = 1e-8
     gravity: float = field(default=GRAVITY, repr=False)
@@ -118,8 +197,11 @@ class NonlinearQuarterCar:
         if not isinstance(self.car, QuarterCar):
             raise ValueError(f"NonlinearQuarterCar.car must be a QuarterCar, got {self.car!r}")
         check_sensors(self.sensors)
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"NonlinearQuarterCar.integrator must be one of "
+                             f"{list(INTEGRATORS)}, got {self.integrator!r}")
         for name in ("rebound_factor", "compression_factor", "progression_travel",
-                     "bump_stop_gap", "rtol", "atol", "gravity"):
+                     "bump_stop_gap", "rtol", "atol", "gravity", "max_step"):
             value = float(getattr(self, name))
             if not value > 0 or math.isnan(value):
                 raise ValueError(f"NonlinearQuarterCar.{name} must be positive, got {value!r}")
@@ -128,7 +210,8 @@ class NonlinearQuarterCar:
         if not (math.isfinite(rate) and rate >= 0):
             raise ValueError(f"NonlinearQuarterCar.bump_stop_rate must be >= 0, got {rate!r}")
         object.__setattr__(self, "bump_stop_rate", rate)
-        for name in ("rebound_factor", "compression_factor", "rtol", "atol", "gravity"):
+        for name in ("rebound_factor", "compression_factor", "rtol", "atol", "gravity",
+                     "max_step"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"NonlinearQuarterCar.{name} must be finite")
 
@@ -254,6 +337,27 @@ class NonlinearQuarterCar:
         lead, n_samples = road.shape[:-1], road.shape[-1]
         flat = road.reshape(-1, n_samples)
         n_roads = flat.shape[0]
+        if self.integrator == "rk4":
+            substeps = self.substeps(fs)
+            states = np.moveaxis(rk4_states(flat, fs, substeps, self._constants()), 1, 0)
+            evaluations = 4 * substeps * (n_samples - 1) * n_roads
+        else:
+            states, evaluations = self._rk45_states(flat, fs)
+        suspension, tyre = self._forces(states, flat)
+        accel = np.stack([suspension / self.car.ms, (tyre - suspension) / self.car.mu])
+        return QuarterCarResponse(
+            states=np.moveaxis(states, 0, 1).reshape(*lead, 4, n_samples),
+            accelerations=np.moveaxis(accel, 0, 1).reshape(*lead, 2, n_samples),
+            tyre_force=(tyre + self.static_tyre_load).reshape(*lead, n_samples),
+            solver_evaluations=int(evaluations))
+
+    def substeps(self, fs: float) -> int:
+        """RK4 steps per sample interval at ``fs``: the fewest of at most ``max_step``."""
+        return max(1, math.ceil(1.0 / (fs * self.max_step) - 1e-9))
+
+    def _rk45_states(self, flat: np.ndarray, fs: float) -> tuple[np.ndarray, int]:
+        """States ``(4, n_roads, n_samples)`` by solve_ivp, and its evaluations."""
+        n_roads, n_samples = flat.shape
         # The road at time t, linear between samples; constant after the last one.
         padded = np.concatenate([flat, flat[:, -1:]], axis=1)
         rise = np.diff(padded, axis=1)
@@ -269,11 +373,4 @@ class NonlinearQuarterCar:
             rtol=self.rtol, atol=self.atol * scale, max_step=1.0 / fs)
         if not solution.success:
             raise RuntimeError(f"solve_ivp failed: {solution.message}")
-        states = solution.y.reshape(4, n_roads, n_samples)
-        suspension, tyre = self._forces(states, flat)
-        accel = np.stack([suspension / self.car.ms, (tyre - suspension) / self.car.mu])
-        return QuarterCarResponse(
-            states=np.moveaxis(states, 0, 1).reshape(*lead, 4, n_samples),
-            accelerations=np.moveaxis(accel, 0, 1).reshape(*lead, 2, n_samples),
-            tyre_force=(tyre + self.static_tyre_load).reshape(*lead, n_samples),
-            solver_evaluations=int(solution.nfev))
+        return solution.y.reshape(4, n_roads, n_samples), int(solution.nfev)
