@@ -11,13 +11,13 @@ import pytest
 
 import road_env
 from road_env.lti import FOHSystem
-from road_env.plants import nonlinear_quarter_car
 from road_env.plants import (
     DEFAULT_HALF_CAR,
     HalfCar,
     LinearQuarterCar,
     NonlinearQuarterCar,
     Plant,
+    nonlinear_quarter_car,
 )
 
 FS = 200.0
