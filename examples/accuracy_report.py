@@ -34,9 +34,10 @@ recovered road against the true road's.
 
 Writes ``accuracy.md`` (headline and full tables) and PNG plots to ``--out``.
 
-Run: ``PYTHONPATH=$PWD python examples/accuracy_report.py --out out/accuracy`` (minutes:
-see the README for times measured) or ``--quick`` (about 25 s of CPU); ``--quiet`` for no
-progress (a line per scenario and plant, and one at least every 5 s, when not a terminal).
+Run: ``PYTHONPATH=$PWD python examples/accuracy_report.py --out out/accuracy`` (about 2
+minutes on 2 cores; the README gives times measured) or ``--quick`` (about 15 s of CPU);
+``--quiet`` for no progress (a line per scenario and plant, and one at least every 5 s, when
+not a terminal).
 """
 
 from __future__ import annotations
@@ -74,10 +75,10 @@ SENSOR_SETS = ("sprung", "both")
 TRANSIENT_S, TAIL_S = 2.0, 0.5
 
 
-def plants(rtol: float) -> dict[str, road_env.plants.Plant]:
+def plants() -> dict[str, road_env.plants.Plant]:
     return {
         "linear": LinearQuarterCar(CAR, "both"),
-        "nonlinear": NonlinearQuarterCar(CAR, "both", rtol=rtol, atol=rtol * 1e-2),
+        "nonlinear": NonlinearQuarterCar(CAR, "both"),  # fixed-step RK4, 0.5 ms
         "half car": DEFAULT_HALF_CAR,
     }
 
@@ -314,7 +315,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("out/accuracy"),
                         help="output directory (default out/accuracy)")
-    parser.add_argument("--quick", action="store_true", help="a small sweep, about 25 s of CPU")
+    parser.add_argument("--quick", action="store_true", help="a small sweep, about 15 s of CPU")
     parser.add_argument("--seed", type=int, default=1, help="test-drive seed (default 1)")
     parser.add_argument("--quiet", action="store_true",
                         help="no progress and no headline on the terminal")
@@ -322,20 +323,19 @@ def main() -> None:
     if args.quick:
         # 12 s: the blind calibration needs 10 s of driving.
         sweeps, args.fs, args.duration = QUICK_SWEEPS, 200.0, 12.0
-        args.test_roads, args.train_roads, args.maxfev, rtol = 2, 2, 40, 1e-5
+        args.test_roads, args.train_roads, args.maxfev = 2, 2, 40
     else:
         sweeps, args.fs, args.duration = FULL_SWEEPS, 250.0, 20.0
-        args.test_roads, args.train_roads, args.maxfev, rtol = 8, 4, 120, 1e-6
+        args.test_roads, args.train_roads, args.maxfev = 8, 4, 120
     args.out.mkdir(parents=True, exist_ok=True)
     cases = scenarios(sweeps)
-    the_plants = plants(rtol)
+    the_plants = plants()
     # Seconds per stage, measured with --quick on 2 cores under a load of 6 and scaled by
     # the samples each one runs; the first stage of each kind corrects its kind.
     tune_s = 1.2e-5 * args.train_roads * args.duration * args.fs * args.maxfev
     # The test drives and the plant's training drives (the calibration's data).
     test_samples = (args.test_roads + args.train_roads) * args.duration * args.fs
-    evaluate_s = {"linear": 1.4e-3, "nonlinear": 2.2e-3 / (rtol / 1e-5) ** 0.2,
-                  "half car": 1.0e-3}
+    evaluate_s = {"linear": 1.4e-3, "nonlinear": 1.6e-3, "half car": 1.0e-3}
     stages = [stage for _ in cases for stage in
               [("tune", tune_s), *((f"evaluate {name}", test_samples * evaluate_s[name])
                                    for name in the_plants)]]
