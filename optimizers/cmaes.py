@@ -16,6 +16,7 @@ between calls.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import cma
@@ -91,12 +92,17 @@ class CMAES(Optimizer):
     separation : float
         Least distance (unit box) of a run's start from the starts and best points of
         earlier runs; sample points closer are skipped.
+    run_share : float
+        Most of the exploring budget (the budget after the sample, less the polish) one
+        run may use, so that several of the sample's basins are run: a run in a wide,
+        smooth poor basin does not stop early by itself (measured, nonlinear car,
+        ``--quick``: with one run taking it all, 2 of 8 seeds ended there).
     """
 
     def __init__(self, sigma0: float = 0.4, popsize: int | None = None,
                  tolx: float = 0.1, tolfun: float = 1e-4, growth: int = 1,
                  polish: float = 0.2, sample_fraction: float = 0.3, sampler: str = "sobol",
-                 separation: float = 0.5) -> None:
+                 separation: float = 0.5, run_share: float = 1 / 3) -> None:
         if not 0 < sigma0 <= 2:
             raise ValueError(f"cmaes: sigma0 must be in (0, 2] (unit box), got {sigma0!r}")
         if popsize is not None and (isinstance(popsize, bool) or not isinstance(popsize, int)
@@ -113,9 +119,12 @@ class CMAES(Optimizer):
         check_sampler("cmaes", sampler, sample_fraction)
         if isinstance(separation, bool) or not separation >= 0:
             raise ValueError(f"cmaes: separation must be >= 0, got {separation!r}")
+        if isinstance(run_share, bool) or not 0 < run_share <= 1:
+            raise ValueError(f"cmaes: run_share must be in (0, 1], got {run_share!r}")
         super().__init__(sigma0=sigma0, popsize=popsize, tolx=tolx, tolfun=tolfun,
                          growth=growth, polish=polish, sample_fraction=sample_fraction,
-                         sampler=sampler, separation=separation)
+                         sampler=sampler, separation=separation, run_share=run_share)
+        self.run_share = float(run_share)
         self.sample_fraction = float(sample_fraction)
         self.sampler = sampler
         self.separation = float(separation)
@@ -136,7 +145,7 @@ class CMAES(Optimizer):
             raise ValueError(f"cmaes needs at least {self.min_dimension} free gains (pycma "
                              f"has no one-dimensional search), got {d}")
         popsize = self.popsize or 4 + int(3 * np.log(d))
-        self._stats = {"restarts": 0, "stops": []}
+        self._stats = {"restarts": 0, "stops": [], "starts": []}
         restart = 0
         # The last share of the budget polishes the best point found: exploring runs stop
         # coarse (tolx) to leave room for restarts, so the best is refined at the end.
@@ -146,12 +155,14 @@ class CMAES(Optimizer):
         # basin, or wanders with a wide step to the edge of the box).
         candidates = list(best_of_sample(problem, sample_count(problem, self.sample_fraction),
                                          rng, self.sampler))
+        per_run = max(2 * popsize, math.ceil(self.run_share * (problem.remaining - polish)))
         visited: list[np.ndarray] = []
         while problem.remaining > 0:
             seed_r = cma_seed(seed, restart)
             private = GlobalRandomState(seed_r)
             polishing = problem.remaining <= polish and problem.best_unit is not None
-            explore = problem.remaining - (0 if polishing else polish)
+            explore = (problem.remaining if polishing
+                       else min(problem.remaining - polish, per_run))
             options = {"bounds": [-1.0, 1.0], "seed": seed_r, "popsize": popsize,
                        "verbose": -9, "verb_log": 0, "verb_disp": 0,
                        "maxfevals": explore,
@@ -166,6 +177,7 @@ class CMAES(Optimizer):
             if x0 is None:
                 x0 = problem.best_unit if polishing else rng.uniform(-1.0, 1.0, d)
             sigma = self.sigma0 / 8 if polishing else self.sigma0
+            self._stats["starts"].append(np.asarray(x0, dtype=float).tolist())
             with private:
                 strategy = cma.CMAEvolutionStrategy(x0, sigma, options)
             used = problem.evaluations
@@ -173,15 +185,15 @@ class CMAES(Optimizer):
                 with private:
                     if strategy.stop():
                         break
-                    candidates = strategy.ask()
+                    population = strategy.ask()
                 # The last generation is cut to the budget left; it is never told.
                 room = min(problem.remaining, explore - (problem.evaluations - used))
-                batch = np.array(candidates[:room])
+                batch = np.array(population[:room])
                 penalties = problem.evaluate_unit(batch)
-                if len(batch) < len(candidates):
+                if len(batch) < len(population):
                     break
                 with private:
-                    strategy.tell(candidates, penalties.tolist())
+                    strategy.tell(population, penalties.tolist())
             with private:
                 # Why this strategy ended (empty when the budget ended it).
                 self._stats["stops"].append(sorted(strategy.stop()))
@@ -193,4 +205,5 @@ class CMAES(Optimizer):
 
     def info(self, problem: Problem) -> dict[str, Any]:
         return {**super().info(problem), "restarts": self._stats.get("restarts", 0),
-                "stops": self._stats.get("stops", [])}
+                "stops": self._stats.get("stops", []),
+                "starts": self._stats.get("starts", [])}

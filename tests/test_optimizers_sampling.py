@@ -70,6 +70,26 @@ def test_sample_is_the_first_evaluations_and_the_first_start_is_its_best():
     assert result.info["starts"] >= 1
 
 
+def test_cmaes_runs_start_from_the_samples_best_distinct_points():
+    # Each exploring run takes at most a third of the exploring budget, so several of the
+    # sample's basins are run; every start is a sample point (the generation's candidates
+    # once overwrote the sample's, and later runs started elsewhere), away from the earlier
+    # runs' starts and best points; the last run polishes the best point found.
+    problem = Problem(GainBounds("both"), log_sphere)
+    cmaes = registry.create("cmaes")
+    result = cmaes.optimize(problem, 120, seed=4)
+    n_sample = 36  # 30 % of 120
+    sample = problem.points[:n_sample]
+    starts = np.array(result.info["starts"])
+    exploring = starts[:-1]
+    assert len(exploring) >= 3
+    for start in exploring:
+        assert np.min(np.abs(sample - start).max(axis=1)) == 0.0
+    order = np.argsort(problem.penalties[:n_sample], kind="stable")
+    np.testing.assert_array_equal(exploring[0], sample[order[0]])
+    assert len({tuple(s) for s in exploring.tolist()}) == len(exploring)
+
+
 @pytest.mark.parametrize("sampler", ["lhs", "sobol"])
 def test_samples_fill_every_stratum_of_every_gain(sampler):
     """8 points: each gain's range cut in 8 equal strata has one point in each (Latin
@@ -101,7 +121,8 @@ def test_next_start_skips_points_near_visited_basins():
     ("nelder-mead", {"rtol": -1.0}, "rtol"),
     ("cmaes", {"sampler": "grid"}, "sampler"),
     ("cmaes", {"sample_fraction": -0.2}, "sample_fraction"),
-    ("cmaes", {"separation": -0.5}, "separation")])
+    ("cmaes", {"separation": -0.5}, "separation"),
+    ("cmaes", {"run_share": 0.0}, "run_share")])
 def test_bad_sampling_options_are_refused(name, options, match):
     with pytest.raises(ValueError, match=f"{name}: {match}"):
         registry.create(name, **options)
