@@ -21,8 +21,8 @@ accelerometers), on the same held-out drives of the comparison's default randomi
 Scores after the same zero-phase 0.5 Hz high-pass, between 2 s and the last 0.5 s: relative
 RMS error (%) and the relative error of the IRI (%), means over drives.
 
-Run: ``PYTHONPATH=$PWD python examples/tyre_force_accuracy.py`` (about 10 minutes on 2 busy
-cores, most of it the nonlinear plant's ODE solver) or ``--quick`` (a smoke test).
+Run: ``PYTHONPATH=$PWD python examples/tyre_force_accuracy.py`` (about 7 s on 2 cores) or
+``--quick`` (a smoke test).
 """
 
 from __future__ import annotations
