@@ -79,7 +79,8 @@ class CMAES(Optimizer):
         hundred evaluations; 2 is IPOP-CMA-ES.
     polish : float
         Share of the budget kept for a last run from the best point found, with a step an
-        eighth of ``sigma0`` and no early stop.
+        eighth of ``sigma0`` and no early stop (0.3: over 8 seeds of the default, quick and
+        nonlinear quick problems 0.2 tested 1 % worse, the rough ridge needs the steps).
     tolx, tolfun : float
         A run stops (and the next one starts) when its steps shrink below ``tolx`` (unit
         box) or its penalties spread less than ``tolfun``.
@@ -100,8 +101,8 @@ class CMAES(Optimizer):
     """
 
     def __init__(self, sigma0: float = 0.4, popsize: int | None = None,
-                 tolx: float = 0.1, tolfun: float = 1e-4, growth: int = 1,
-                 polish: float = 0.2, sample_fraction: float = 0.3, sampler: str = "sobol",
+                 tolx: float = 0.05, tolfun: float = 1e-4, growth: int = 1,
+                 polish: float = 0.3, sample_fraction: float = 0.3, sampler: str = "sobol",
                  separation: float = 0.5, run_share: float = 1 / 3) -> None:
         if not 0 < sigma0 <= 2:
             raise ValueError(f"cmaes: sigma0 must be in (0, 2] (unit box), got {sigma0!r}")
