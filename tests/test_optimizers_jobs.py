@@ -99,3 +99,22 @@ def test_record_counts_work_done_elsewhere():
         plan.record("run", "second: 0.4", 1.0)
         assert plan.progress.fraction == 1.0
     assert log.getvalue().splitlines()[0].endswith("first: 0.5")
+
+
+def test_policy_setup_seconds_plan_the_cells_teacher_and_validation():
+    from optimizers.costs import UnitCosts, policy_setup_seconds
+    from optimizers.registry import registry
+
+    costs = UnitCosts(evaluation=0.01, test_score=0.1, window=0.001, kalman_sample=1e-6,
+                      test_samples=1000)
+    settings = SMALL.with_(sensors="sprung")
+    n_cells = len(settings.randomisation.road_classes) * 3
+    schedule = policy_setup_seconds(registry.create("schedule"), costs, settings)
+    # Each cell: 40 evaluations on 8 x 10 s drives, against the problem's drives' cost.
+    data = 8 * 10.0 / (settings.n_roads * settings.duration)
+    assert schedule == pytest.approx(n_cells * 40 * 0.01 * data)
+    rl = policy_setup_seconds(registry.create("rl"), costs, settings)
+    windows = round(settings.duration)
+    assert rl == pytest.approx(schedule + (1024 + 3 * 8 * windows) * 0.001)
+    assert policy_setup_seconds(registry.create("ga"), costs, settings) == 0.0
+    assert policy_setup_seconds(registry.create("rl", teacher=None), costs, settings) == 0.0
