@@ -22,7 +22,7 @@ from optimizers.reference import ReferenceScore
 from optimizers.structures import Structures
 
 __all__ = ["NEAR_BEST", "ORACLE_NAME", "REFERENCE_NAME", "VERY_NEAR_BEST", "Comparison",
-           "OracleScore", "Run"]
+           "Lead", "OracleScore", "Run", "paired_lead"]
 
 #: Name of the Kalman smoother's reference row.
 REFERENCE_NAME = "kalman-smoother (reference)"
@@ -33,6 +33,38 @@ NEAR_BEST = 0.01
 #: A finer mark: where methods differ when every one gets within 1 % quickly.
 VERY_NEAR_BEST = 0.001
 
+
+
+@dataclass(frozen=True)
+class Lead:
+    """How far the winner is ahead of the next method, drive by drive on the test drives."""
+
+    #: The next method (lowest mean test penalty after the winner, other gains).
+    runner_up: str
+    #: ``1 - winner / runner_up`` of the mean test penalties.
+    relative: float
+    #: One-sided p-value of the Wilcoxon signed-rank test that the winner is lower drive
+    #: by drive (each drive's penalty averaged over seeds); 1 when they are all equal.
+    p_value: float
+    n_drives: int
+
+
+def paired_lead(winner: np.ndarray, other: np.ndarray) -> tuple[float, float]:
+    """``(relative lead, p-value)`` of per-drive penalties ``winner`` over ``other``.
+
+    The test drives are shared, so the differences are paired; the one-sided Wilcoxon
+    signed-rank test asks whether ``winner`` is lower drive by drive, without assuming the
+    differences normal (a drive's penalty is a ratio, skewed). A lower mean carried by one
+    drive, against higher penalties on most, is no lead (p near 1).
+    """
+    from scipy.stats import wilcoxon
+
+    winner, other = np.asarray(winner, dtype=float), np.asarray(other, dtype=float)
+    relative = 1.0 - float(np.mean(winner)) / float(np.mean(other))
+    differences = other - winner
+    if not np.any(differences):
+        return relative, 1.0
+    return relative, float(wilcoxon(differences, alternative="greater").pvalue)
 
 
 @dataclass(frozen=True)
@@ -95,6 +127,25 @@ class Comparison:
         """The optimiser with the lowest mean test penalty over seeds (static gains)."""
         return min(self.runs, key=lambda name: np.mean([r.test.penalty
                                                         for r in self.runs[name]]))
+
+    def per_drive_test(self, name: str) -> np.ndarray:
+        """Test penalty of each test drive, mean over ``name``'s seeds."""
+        return np.mean([r.test.per_road for r in self.runs[name]], axis=0)
+
+    @property
+    def lead(self) -> Lead | None:
+        """The winner's lead over the next method with other gains (policies share their
+        base gains with nelder-mead, so equal rows are passed over); None if none."""
+        winner = self.winner
+        ours = self.per_drive_test(winner)
+        others = sorted((n for n in self.runs if n != winner),
+                        key=lambda n: np.mean([r.test.penalty for r in self.runs[n]]))
+        for name in others:
+            theirs = self.per_drive_test(name)
+            if theirs.shape == ours.shape and not np.array_equal(theirs, ours):
+                relative, p_value = paired_lead(ours, theirs)
+                return Lead(name, relative, p_value, ours.size)
+        return None
 
     def _adaptive_mean(self, name: str) -> float:
         return float(np.mean([r.adaptive.penalty for r in self.runs[name]]))

@@ -111,3 +111,37 @@ def test_convergence_draws_the_same_runs_once_named_for_all(tmp_path, monkeypatc
     labels = [t.get_text() for t in figures_seen[0].legends[0].get_texts()]
     assert labels == ["nelder-mead = schedule = rl (1.0e-01)",
                       "random (2.0e+00)"]
+
+
+def test_paired_lead_is_the_wilcoxon_signed_rank_test_of_the_drives():
+    import numpy as np
+    import pytest
+
+    from optimizers.comparison import paired_lead
+
+    other = np.linspace(1.0, 2.0, 10)
+    # Ahead on all 10 drives: the exact one-sided p-value is 1 / 2^10.
+    relative, p = paired_lead(other - 0.01 * np.arange(1, 11), other)
+    assert p == pytest.approx(1 / 2**10)
+    assert relative == pytest.approx(1 - (other.mean() - 0.055) / other.mean())
+    assert paired_lead(other, other) == (0.0, 1.0)
+    # Ahead on the mean by one drive's luck, behind on the nine others: no lead (the
+    # signed ranks give W+ = 10 of 55; p = 0.98).
+    mixed = other + np.array([-0.5, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01])
+    relative, p = paired_lead(mixed, other)
+    assert relative > 0 and p > 0.9
+
+
+def test_caption_says_whether_the_test_drives_bear_the_winner_out():
+    from optimizers.comparison import Lead
+    from optimizers.reporting.captions import lead_clause
+
+    class Stub:
+        def __init__(self, lead):
+            self.lead = lead
+
+    clear = lead_clause(Stub(Lead("cmaes", 0.05, 0.001, 32)))
+    assert clear.startswith(", 5 % below cmaes: a lead the test drives bear out")
+    assert "32 test drives, p = 0.001" in clear
+    assert "not a lead" in lead_clause(Stub(Lead("ga", 0.002, 0.4, 32)))
+    assert lead_clause(Stub(None)) == ""

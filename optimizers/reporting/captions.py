@@ -119,7 +119,8 @@ def caption(comparison: Comparison) -> str:
             f"Rank correlation (Spearman) of training and test penalties over the "
             f"{sum(map(len, comparison.runs.values()))} runs: "
             f"{comparison.rank_correlation:.2f}. "
-            f"Winner (lowest mean test penalty): {comparison.winner}. 'IRI err %': mean "
+            f"Winner (lowest mean test penalty): {comparison.winner}{lead_clause(comparison)}. "
+            f"'IRI err %': mean "
             f"relative error of the IRI (ASTM E1926) of the high-passed recovered road."
             + (f" {REFERENCE_NAME}: the Kalman RTS smoother on the quarter car with an ISO "
                f"8608-shaped road state, told each drive's class, speed and noise, on the "
@@ -132,6 +133,18 @@ def caption(comparison: Comparison) -> str:
             + (structures_sentence(comparison.structures)
                if comparison.structures is not None else "")
             + bounds_sentence(comparison))
+
+
+def lead_clause(comparison: Comparison) -> str:
+    """", 0.5 % below cmaes, a lead the test drives bear out (Wilcoxon ..., p = 0.001)", or
+    that the lead is within the drives' scatter; "" with one method."""
+    lead = comparison.lead
+    if lead is None:
+        return ""
+    verdict = ("a lead the test drives bear out" if lead.p_value < 0.05 else
+               "within the drive-to-drive scatter, not a lead the test drives bear out")
+    return (f", {100 * lead.relative:.2g} % below {lead.runner_up}: {verdict} (Wilcoxon "
+            f"signed-rank test over the {lead.n_drives} test drives, p = {lead.p_value:.2g})")
 
 
 def bounds_sentence(comparison: Comparison) -> str:
