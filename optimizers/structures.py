@@ -45,8 +45,8 @@ __all__ = ["CHECK_DRIVES", "CHECK_DURATION_S", "OBSERVER_CALIBRATED", "TYRE_FORC
 TYRE_FORCE_NOMINAL = "tyre-force (nominal)"
 TYRE_FORCE_CALIBRATED = "tyre-force (calibrated)"
 OBSERVER_CALIBRATED = "observer (calibrated)"
-#: Drives of the nonlinear check set, and their length at most (s): a few seconds of
-#: simulation (the nonlinear plant is integrated by solve_ivp).
+#: Drives of the nonlinear check set, and their length at most (s): a fraction of a second
+#: of simulation by the nonlinear plant's RK4 (with RK45 it was a few seconds).
 CHECK_DRIVES = 4
 CHECK_DURATION_S = 8.0
 

@@ -2,7 +2,8 @@
 
 * :class:`LinearQuarterCar` -- the linear quarter car, exact (the observer's own model);
 * :class:`NonlinearQuarterCar` -- asymmetric damper, progressive spring, bump stop, tyre
-  lift-off, integrated with :func:`scipy.integrate.solve_ivp`;
+  lift-off, integrated by fixed-step RK4 (compiled; :func:`scipy.integrate.solve_ivp`
+  as the reference);
 * :class:`HalfCar` -- body bounce and pitch on two axles with the wheelbase delay, exact.
 
 Each satisfies the :class:`Plant` protocol: ``sensors``, ``car``,
