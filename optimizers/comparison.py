@@ -161,6 +161,16 @@ class Comparison:
         static = [n for n in self.runs if n not in self.policy_names]
         return min(static, key=self._adaptive_mean) if static else None
 
+    def adaptive_per_drive(self, name: str) -> np.ndarray:
+        """Mean window penalty of each held-out changing drive, mean over ``name``'s seeds."""
+        return np.mean([r.adaptive.per_drive for r in self.runs[name]], axis=0)
+
+    def adaptive_paired(self, name: str, other: str) -> tuple[int, float]:
+        """On how many changing drives ``name`` is lower than ``other``, and the one-sided
+        p-value that it is lower drive by drive (:func:`paired_lead`)."""
+        ours, theirs = self.adaptive_per_drive(name), self.adaptive_per_drive(other)
+        return int(np.sum(ours < theirs)), paired_lead(ours, theirs)[1]
+
     def policy_gain(self, name: str) -> float | None:
         """How much lower (fraction) policy ``name``'s mean penalty on the changing drives is
         than the best static gains' (negative: it falls short), or None without both."""

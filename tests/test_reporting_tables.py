@@ -145,3 +145,51 @@ def test_caption_says_whether_the_test_drives_bear_the_winner_out():
     assert "32 test drives, p = 0.001" in clear
     assert "not a lead" in lead_clause(Stub(Lead("ga", 0.002, 0.4, 32)))
     assert lead_clause(Stub(None)) == ""
+
+
+def _comparison_of(test_per_drive: dict, adaptive_per_drive: dict, policies=()):
+    """A Comparison of one seed per method with these per-drive scores, by hand."""
+    import numpy as np
+
+    from optimizers.adaptive import AdaptiveScore
+    from optimizers.base import Result
+    from optimizers.comparison import Comparison, Run
+    from optimizers.problem import ProblemSettings, TestScore
+
+    def adaptive(values, is_policy):
+        values = np.asarray(values, dtype=float)
+        return AdaptiveScore(float(values.mean()), 10.0, values, 0, is_policy)
+
+    runs = {}
+    for name, per_road in test_per_drive.items():
+        per_road = np.asarray(per_road, dtype=float)
+        result = Result(name, 0, np.ones(2), float(per_road.mean()), 10, 10, 0.1,
+                        np.array([1.0]), policy=object() if name in policies else None)
+        test = TestScore(float(per_road.mean()), 10.0, 0.0, True, per_road)
+        held = adaptive(adaptive_per_drive[name], False)
+        runs[name] = [Run(result, test, adaptive(adaptive_per_drive[name], True), held)
+                      if name in policies else Run(result, test, held)]
+    return Comparison(ProblemSettings(), 10, (0,), runs, 0.0, (len(next(iter(
+        adaptive_per_drive.values()))), 60.0))
+
+
+def test_lead_passes_over_equal_rows_and_the_adaptive_caption_pairs_the_drives():
+    import numpy as np
+
+    from optimizers.reporting.captions import adaptive_verdict
+
+    base = np.linspace(0.05, 0.08, 8)
+    comparison = _comparison_of(
+        {"nelder-mead": base, "schedule": base, "rl": base, "ga": base * 1.05},
+        {"nelder-mead": base, "schedule": base * 0.9, "rl": base * 0.92, "ga": base * 1.01},
+        policies=("schedule", "rl"))
+    lead = comparison.lead
+    # schedule and rl have nelder-mead's gains (equal rows): the runner-up is ga, behind on
+    # all 8 drives, so p = 1 / 2^8.
+    assert lead.runner_up == "ga" and lead.n_drives == 8
+    assert np.isclose(lead.p_value, 1 / 2**8)
+    assert comparison.adaptive_paired("schedule", "rl") == (8, np.float64(1 / 2**8))
+    text = adaptive_verdict(comparison)
+    assert "beats the best static gains (nelder-mead) by 10.00 %" in text
+    assert "lower on 8 of 8 drives, one-sided Wilcoxon p = 0.0039" in text
+    assert "schedule is 2.17 % below rl (lower on 8 of 8 drives" in text

@@ -25,14 +25,18 @@ _STRUCTURE = {"tyre-force": ", tyre-force recovery (a = ms/kt, b = mu/kt, leak r
 def adaptive_verdict(comparison: Comparison) -> str:
     """Whether the adaptive policy beats the best static gains on the changing drives."""
     best = comparison.best_static_adaptive
+    n_drives = comparison.adaptive_test[0]
     verdicts = []
     for name in comparison.policy_names:
         gain = comparison.policy_gain(name)
         if gain is None:
             continue
         if gain > 0:
+            lower, p_value = comparison.adaptive_paired(name, best)
             verdicts.append(f"The adaptive policy ({name}) beats the best static gains "
-                            f"({best}) by {100 * gain:.2f} % (lower mean window penalty).")
+                            f"({best}) by {100 * gain:.2f} % (lower mean window penalty; "
+                            f"lower on {lower} of {n_drives} drives, one-sided Wilcoxon "
+                            f"p = {p_value:.2g}).")
         else:
             verdicts.append(f"The adaptive policy ({name}) does not beat the best static "
                             f"gains ({best}): its mean window penalty is {-100 * gain:.2f} % "
@@ -42,6 +46,15 @@ def adaptive_verdict(comparison: Comparison) -> str:
             f"Against its own base gains held constant (the control row), adapting "
             f"{'lowers' if own > 0 else 'raises'} the penalty by {abs(100 * own):.2f} %"
             f"{'' if own > 0 else ' (adaptation itself does not pay here)'}.")
+    policies = [n for n in comparison.policy_names if comparison.policy_gain(n) is not None]
+    if len(policies) >= 2:  # the policies against each other (rl has to beat schedule)
+        first, *others = sorted(policies, key=comparison._adaptive_mean)
+        for other in others:
+            lead = 1.0 - comparison._adaptive_mean(first) / comparison._adaptive_mean(other)
+            lower, p_value = comparison.adaptive_paired(first, other)
+            verdicts.append(f"{first} is {100 * lead:.2f} % below {other} (lower on {lower} "
+                            f"of {n_drives} drives, one-sided Wilcoxon p = {p_value:.2g}"
+                            f"{'' if p_value < 0.05 else ': within their scatter'}).")
     return " ".join(verdicts) or "No adaptive policy in this comparison."
 
 
