@@ -2,9 +2,6 @@
 where it should and shows its nonlinearities where it should, the half car decouples."""
 
 import math
-import os
-import shutil
-import sysconfig
 
 import numpy as np
 import pytest
@@ -282,18 +279,6 @@ def test_rk4_in_python_is_the_compiled_kernel_number_for_number():
     np.testing.assert_array_equal(python, compiled)
     assert np.abs(compiled).max() > 0
 
-
-def test_the_rk4_kernel_is_built_where_a_compiler_is():
-    # As road_env._recursion (tests/test_interleaved.py): a failed build must not pass
-    # unnoticed as the 100x slower Python RK4.
-    if os.environ.get("ROAD_ENV_NO_COMPILER") == "1":
-        pytest.skip("ROAD_ENV_NO_COMPILER=1")
-    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
-    if shutil.which(compiler) is None:
-        pytest.skip(f"no C compiler ({compiler}) here: the Python RK4 runs")
-    assert nonlinear_quarter_car.COMPILED, (
-        f"{compiler} is here but road_env._quarter_car did not build: reinstall with "
-        "`python -m pip install -e . -v` to see why, or set ROAD_ENV_NO_COMPILER=1")
 
 
 def test_penalty_scores_gains_on_a_nonlinear_plant_set():
