@@ -82,7 +82,7 @@ def plot_convergence(runs: Mapping[str, Sequence[Result]], path: Path,
                 axis.step(evaluations, seed_excess, where="post", color=colours[name],
                           linewidth=0.7, alpha=0.35)
     axis.axhline(0.01, color="0.35", linestyle=":", linewidth=1)
-    axis.text(longest, 0.01, "1 % ", color="0.35", ha="right", va="bottom")
+    axis.text(1, 0.01, " 1 %", color="0.35", ha="left", va="bottom")  # clear of the ends
     axis.set(xlabel="penalty evaluations", yscale="log", xlim=(1, longest),
              ylabel="best penalty so far / best of all runs - 1",
              title=f"Excess over the best training penalty of all runs ({best:.6g})\n"
