@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import ast
 import contextlib
-import functools
 import math
 import multiprocessing
 import sys
@@ -386,9 +385,11 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
             best_static, base, grid, policy_sets = candidates
             plan.progress.status("changing drives: hindsight-best grid gains per window")
             oracle_started = time.perf_counter()
-            drives = list(pool.map(functools.partial(jobs_module.score_oracle_drive,
-                                                     settings, adaptive_test, grid),
-                                   adaptive.seeds))
+            futures = [pool.submit(jobs_module.score_oracle_drive, settings, adaptive_test,
+                                   grid, seed) for seed in adaptive.seeds]
+            for _ in jobs_module.as_completed_in_flight(futures, plan, jobs):
+                pass  # (the progress counts them in flight; the drives go in seed order)
+            drives = [future.result() for future in futures]
             score = adaptive.score_drives([d for d, _ in drives], adaptive=True)
             comparison.oracle = OracleScore(score, base, len(grid),
                                             time.perf_counter() - oracle_started, policy_sets)
