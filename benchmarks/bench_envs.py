@@ -10,7 +10,10 @@ penalty), through ``gymnasium.make`` (so with gymnasium's wrappers):
   ``step_same_episode`` (one ``env.step`` per candidate on the same roads, the cheapest
   one-at-a-time path with common random numbers) and ``reset_step`` (``reset(seed)`` +
   ``step`` per candidate, what the plain Gymnasium API gives).
-* AdaptiveGain-v0 steps per second (default 60 s drive, 1 s windows), for the RL optimiser.
+* AdaptiveGain-v0 steps per second (default 60 s drive, 1 s windows), for the RL optimiser;
+  and ``evaluate_constant`` (static gains over a whole drive, what the held-out changing
+  drives and the oracle run for every gain) against its baseline, the constant action
+  stepped window by window (``run_policy``), with the same numbers.
 
 All timed in the same run, best of several repeats (the machines are shared). The penalties
 of both paths are compared too.
@@ -131,6 +134,19 @@ def main() -> None:
           f"{adaptive.unwrapped.window_s:g} s, random gains every window):")
     print(f"  {n_windows / drive_s:8.0f} steps/s including the reset "
           f"({drive_s * 1e3:.1f} ms a drive)")
+
+    core_adaptive = adaptive.unwrapped
+    constant = window_actions[0]
+    gains = core_adaptive.action_to_gains(constant)  # the lead-in too, as evaluate_constant
+    fast_s = best_time(lambda: core_adaptive.evaluate_constant(gains, 0), args.repeats)
+    loop_s = best_time(lambda: core_adaptive.run_policy(lambda _obs: constant, 0, gains),
+                       args.repeats)
+    fast = core_adaptive.evaluate_constant(gains, 0).penalties
+    loop = core_adaptive.run_policy(lambda _obs: constant, 0, gains).penalties
+    print(f"  evaluate_constant: {fast_s * 1e3:.1f} ms a drive; baseline run_policy (constant "
+          f"action, window by window) {loop_s * 1e3:.1f} ms, ratio {loop_s / fast_s:.1f}x; "
+          f"largest relative difference of the window penalties "
+          f"{np.max(np.abs(fast - loop) / loop):.1e}")
 
 
 if __name__ == "__main__":

@@ -232,6 +232,17 @@ def test_evaluate_constant_is_the_constant_step_loop_number_for_number(changes, 
         env.step(action)
 
 
+def test_evaluate_constant_on_the_default_drive_agrees_with_the_step_loop_to_rounding():
+    # 59 windows of 500 samples in one run may take the block recursion, which the
+    # window-by-window loop does not: the same numbers to rounding, not to the last bit.
+    env = AdaptiveGainEnv(sensors="sprung")
+    gains = env.action_to_gains(np.array([0.3, 0.4], dtype=np.float32))
+    fast = env.evaluate_constant(gains, seed=5)
+    loop = env.run_policy(lambda _obs: env.gains_to_action(gains), 5, gains)
+    np.testing.assert_allclose(fast.penalties, loop.penalties, rtol=1e-7, atol=0)
+    assert fast.penalties.size == env.n_windows == 60
+
+
 @pytest.mark.parametrize("action, message", [
     ([np.nan, 0.0, 0.0], "finite"),
     ([0.0, 0.0], r"shape \(3,\)"),

@@ -519,10 +519,13 @@ class AdaptiveGainEnv(gym.Env[np.ndarray, np.ndarray]):
         policy compare on the same drives when both run on the same seeds. The gains are
         clipped into the bounds, as an action would be. This resets the environment.
 
-        The same numbers as ``run_policy`` with a constant action, the lead-in on its gains
-        too (``tests/test_envs_adaptive_gain.py``), about 10x faster: the gains never
-        change, so every window but the last runs in one simulation and no observation is
-        computed (the oracle and the held-out test score many gains on the same drives).
+        The numbers of ``run_policy`` with a constant action, the lead-in on its gains too,
+        about 8x faster (``benchmarks/bench_envs.py``): the gains never change, so every
+        window but the last runs in one simulation and no observation is computed (the
+        oracle and the held-out test score many gains on the same drives). The same to the
+        last digit where the simulation is the same recursion; on long drives the one long
+        run may take the block recursion, and they agree to rounding (window penalties
+        within 1e-8 of each other on the default drive; ``tests/test_envs_adaptive_gain.py``).
         """
         action = self.gains_to_action(np.asarray(gains, dtype=float))
         physical = self.action_to_gains(action)  # the float32 action's gains
