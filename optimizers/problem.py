@@ -291,11 +291,14 @@ class ProblemSettings:
         """The high-pass of every penalty and score of the problem (and of its gain files)."""
         return HighPass()
 
-    def penalty(self, road_set: RoadSet) -> TimeDomainPenalty | TyreForcePenalty:
-        """The time-domain penalty of the settings' recovery structure on ``road_set``."""
+    def penalty(self, road_set: RoadSet, car: QuarterCar | None = None
+                ) -> TimeDomainPenalty | TyreForcePenalty:
+        """The time-domain penalty of the settings' recovery structure on ``road_set``, the
+        recovery running ``car`` (a calibrated one; the settings' car by default)."""
         penalty_class = TyreForcePenalty if self.method == "tyre-force" else TimeDomainPenalty
-        return penalty_class(road_set, self.car, highpass=self.highpass,
-                             transient_s=self.transient_s, tail_s=self.tail_s)
+        return penalty_class(road_set, self.car if car is None else car,
+                             highpass=self.highpass, transient_s=self.transient_s,
+                             tail_s=self.tail_s)
 
 
 def _checked_fixed(fixed: object, bounds: GainBounds | TyreForceBounds
@@ -470,9 +473,7 @@ class TestScorer:
         car = settings.car if car is None else car
         self.car = car
         self.method = settings.method
-        penalty_class = TyreForcePenalty if self.method == "tyre-force" else TimeDomainPenalty
-        self.penalty = penalty_class(self.road_set_full, car, highpass=settings.highpass,
-                                     transient_s=settings.transient_s, tail_s=settings.tail_s)
+        self.penalty = settings.penalty(self.road_set_full, car)
         if self.method == "tyre-force":
             self.frequency = TyreForceFrequencyPenalty(car, settings.frequencies_hz)
         else:

@@ -32,10 +32,8 @@ import numpy as np
 from optimizers.problem import ProblemSettings, TestScore, TestScorer, training_road_set
 from road_env.calibration import CalibrationError, Drive, calibrate
 from road_env.gainfile import GainFile, Provenance
-from road_env.penalties import TimeDomainPenalty
 from road_env.scenarios import RoadSet
 from road_env.tyre_force import DEFAULT_LEAK, TyreForceRecovery
-from road_env.tyre_force_penalties import TyreForcePenalty
 from road_env.vehicle import QuarterCar
 
 __all__ = ["CHECK_DRIVES", "CHECK_DURATION_S", "OBSERVER_CALIBRATED", "TYRE_FORCE_CALIBRATED",
@@ -131,12 +129,9 @@ def _check_penalty(check: RoadSet | None, method: str, car: QuarterCar,
                    parameters: np.ndarray, settings: ProblemSettings) -> float:
     if check is None:
         return math.nan
+    penalty = settings.with_(method=method).penalty(check, car)
     if method == "tyre-force":
-        penalty = TyreForcePenalty(check, car, transient_s=settings.transient_s,
-                                   tail_s=settings.tail_s)
         return penalty.evaluate(parameters).penalty
-    penalty = TimeDomainPenalty(check, car, transient_s=settings.transient_s,
-                                tail_s=settings.tail_s)
     return penalty.evaluate(parameters[0], parameters[1:]).penalty
 
 
