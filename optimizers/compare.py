@@ -285,9 +285,8 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
 def static_winner(comparison: Comparison) -> str:
     """The static optimiser of lowest mean test penalty (the comparison winner if none)."""
     static_names = [n for n in comparison.runs if n not in comparison.policy_names]
-    return (min(static_names, key=lambda n: np.mean([r.test.penalty
-                                                     for r in comparison.runs[n]]))
-            if static_names else comparison.winner)
+    return (min(static_names, key=comparison.mean_test) if static_names
+            else comparison.winner)
 
 
 def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: int,

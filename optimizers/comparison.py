@@ -122,11 +122,14 @@ class Comparison:
         """The run of ``name`` with the lowest *training* penalty (gains chosen on training)."""
         return min(self.runs[name], key=lambda run: run.result.penalty)
 
+    def mean_test(self, name: str) -> float:
+        """``name``'s test penalty (its static gains), mean over seeds."""
+        return float(np.mean([r.test.penalty for r in self.runs[name]]))
+
     @property
     def winner(self) -> str:
         """The optimiser with the lowest mean test penalty over seeds (static gains)."""
-        return min(self.runs, key=lambda name: np.mean([r.test.penalty
-                                                        for r in self.runs[name]]))
+        return min(self.runs, key=self.mean_test)
 
     def per_drive_test(self, name: str) -> np.ndarray:
         """Test penalty of each test drive, mean over ``name``'s seeds."""
@@ -138,8 +141,7 @@ class Comparison:
         base gains with nelder-mead, so equal rows are passed over); None if none."""
         winner = self.winner
         ours = self.per_drive_test(winner)
-        others = sorted((n for n in self.runs if n != winner),
-                        key=lambda n: np.mean([r.test.penalty for r in self.runs[n]]))
+        others = sorted((n for n in self.runs if n != winner), key=self.mean_test)
         for name in others:
             theirs = self.per_drive_test(name)
             if theirs.shape == ours.shape and not np.array_equal(theirs, ours):
