@@ -224,8 +224,7 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
                 result = optimizer.optimize(problem, budget, seed, executor=executor,
                                             progress=None if optimizer.trains_policy
                                             else evaluated)
-                runs[name].append(Run(result, score_result(scorer, result),
-                                      bounds=result_marks(problem, result)))
+                runs[name].append(marked_run(problem, result, score_result(scorer, result)))
                 best = min(best, result.penalty)
                 stage.done(f"{name} seed {seed}: training penalty {result.penalty:.6g}, "
                            f"test {runs[name][-1].test.penalty:.6g} (best so far "
@@ -249,11 +248,10 @@ def run_comparison(settings: ProblemSettings, names: Sequence[str], budget: int,
                 with plan.stage("adaptive policy", f"changing drives: {label}, adapting"):
                     policy_score = adaptive.score_policy(run.result.policy,
                                                                 run.result.gains)
-                name_runs[i] = Run(run.result, run.test, policy_score,
-                                   held_constant(run.result.gains, label), run.bounds)
+                name_runs[i] = replace(run, adaptive=policy_score,
+                                       adaptive_constant=held_constant(run.result.gains, label))
             else:
-                name_runs[i] = Run(run.result, run.test,
-                                   held_constant(run.result.gains, label), bounds=run.bounds)
+                name_runs[i] = replace(run, adaptive=held_constant(run.result.gains, label))
     kalman = None
     if reference:
         with plan.stage("kalman reference", "kalman smoother on the test drives"):
@@ -313,7 +311,7 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
         for future in jobs_module.as_completed_in_flight(pending, plan, jobs):
             name, seed = pending[future]
             (result, test), seconds = future.result()
-            runs[name, seed] = Run(result, test, bounds=result_marks(problem, result))
+            runs[name, seed] = marked_run(problem, result, test)
             best = min(best, result.penalty)
             plan.record(run_kind(name), f"{name} seed {seed}: training penalty "
                         f"{result.penalty:.6g}, test {test.penalty:.6g} (best so far "
@@ -373,9 +371,8 @@ def _run_in_processes(settings: ProblemSettings, names: Sequence[str], budget: i
                 run = runs[name, seed]
                 held = constant[gains_key(run.result.gains)]
                 by_name[name].append(
-                    Run(run.result, run.test, policy[name, seed], held, run.bounds)
-                    if run.result.is_policy else Run(run.result, run.test, held,
-                                                     bounds=run.bounds))
+                    replace(run, adaptive=policy[name, seed], adaptive_constant=held)
+                    if run.result.is_policy else replace(run, adaptive=held))
         comparison = Comparison(settings, budget, tuple(seeds), by_name, 0.0,
                                 (adaptive.n_drives, adaptive.duration), kalman,
                                 structures=structures)
@@ -431,13 +428,11 @@ def policies_gain_sets(runs: dict[str, list[Run]]) -> np.ndarray:
     return np.vstack(sets) if sets else np.empty((0, 0))
 
 
-def result_marks(problem: Problem, result: Result) -> str:
-    """A run's gains on a bound (:func:`bound_marks`) and, for a policy, its gain sets on
-    a bound (:func:`gain_set_marks`), "" if none."""
-    marks = [bound_marks(problem, result.gains)]
-    if result.is_policy:
-        marks.append(gain_set_marks(problem, result.policy))
-    return "; ".join(m for m in marks if m)
+def marked_run(problem: Problem, result: Result, test: TestScore) -> Run:
+    """A run with its gains' bound marks (:func:`bound_marks`) and, for a policy, its gain
+    sets' (:func:`gain_set_marks`)."""
+    return Run(result, test, bounds=bound_marks(problem, result.gains),
+               gain_set_bounds=gain_set_marks(problem, result.policy))
 
 
 def gain_set_marks(problem: Problem, policy: object) -> str:

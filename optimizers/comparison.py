@@ -79,6 +79,9 @@ class Run:
     adaptive_constant: AdaptiveScore | None = None
     #: The gains on a bound, and whether it binds (``compare.bound_marks``); "" if none.
     bounds: str = ""
+    #: For a policy: how many of the gain sets it chooses among lie on a bound
+    #: (``compare.gain_set_marks``); "" if none.
+    gain_set_bounds: str = ""
 
 
 @dataclass(frozen=True)
@@ -263,6 +266,7 @@ class Comparison:
             }
             row.update({key: float(v) for key, v in zip(names, best.result.gains, strict=True)})
             row["at_bounds"] = best.bounds
+            row["gain_sets_at_bounds"] = best.gain_set_bounds
             rows.append(row)
         if self.structures is not None and rows:
             for structure in self.structures.rows:
@@ -275,7 +279,7 @@ class Comparison:
                             "iri_error_pct": test.iri_error_percent, "evaluations": 0,
                             "evals_to_1pct": None, "reached_1pct": "-",
                             "evals_to_0.1pct": None, "reached_0.1pct": "-",
-                            "seeds": 0, "at_bounds": "",
+                            "seeds": 0, "at_bounds": "", "gain_sets_at_bounds": "",
                             "check_penalty": structure.check_penalty})
                 if structure.method == "observer":
                     row.update({key: float(v) for key, v in
@@ -290,7 +294,7 @@ class Comparison:
                         "iri_error_pct": ref.iri_error_percent, "evaluations": 0,
                         "evals_to_1pct": None, "reached_1pct": "-",
                         "evals_to_0.1pct": None, "reached_0.1pct": "-",
-                        "seeds": 0, "at_bounds": ""})
+                        "seeds": 0, "at_bounds": "", "gain_sets_at_bounds": ""})
             rows.append(row)
         return rows
 

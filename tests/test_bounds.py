@@ -99,7 +99,7 @@ def test_a_policys_gain_sets_on_a_bound_are_reported():
     """compare's bounds column names a schedule's cells (or a selection policy's choices)
     on a bound, beside the static gains' marks."""
     from optimizers.base import Problem, Result
-    from optimizers.compare import result_marks
+    from optimizers.compare import bound_marks, gain_set_marks
     from road_env.features import FeatureSpec
     from road_env.policy import SchedulePolicy
 
@@ -112,9 +112,11 @@ def test_a_policys_gain_sets_on_a_bound_are_reported():
                             table=bounds.to_unit(cells.reshape(-1, 2)).reshape(2, 2, 2))
     result = Result("schedule", 0, np.array([300.0, 1000.0]), 0.1, 1, 1, 0.0, np.ones(1),
                     policy=policy)
-    assert result_marks(problem, result) == "1 of 4 gain sets on a bound (G high, H_sprung high)"
+    assert bound_marks(problem, result.gains) == ""  # the policy's own base gains
+    assert gain_set_marks(problem, result.policy) == ("1 of 4 gain sets on a bound (G high, "
+                                                      "H_sprung high)")
     inside = Result("schedule", 0, np.array([300.0, 1000.0]), 0.1, 1, 1, 0.0, np.ones(1),
                     policy=SchedulePolicy(**{**policy.__dict__,
                                              "table": bounds.to_unit(np.full((4, 2), 500.0))
                                              .reshape(2, 2, 2)}))
-    assert result_marks(problem, inside) == ""
+    assert gain_set_marks(problem, inside.policy) == ""

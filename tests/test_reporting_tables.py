@@ -39,9 +39,10 @@ def test_terminal_table_fits_100_columns_and_keeps_the_essential_ones():
 
 
 def test_a_policys_gain_sets_on_a_bound_do_not_mark_its_base_gains():
-    policy = dict(ROWS[0], optimizer="schedule", G=347.0,
-                  at_bounds="1 of 12 gain sets on a bound (G high, H_sprung high)")
-    both = dict(policy, at_bounds="G high (BINDS); 1 of 12 gain sets on a bound (G high)")
+    policy = dict(ROWS[0], optimizer="schedule", G=347.0, at_bounds="",
+                  gain_sets_at_bounds="1 of 12 gain sets on a bound (G high, H_sprung high)")
+    both = dict(policy, at_bounds="G high (BINDS)",
+                gain_sets_at_bounds="1 of 12 gain sets on a bound (G high)")
     table = format_rows([policy, both], comparison_columns(["G", "H_sprung"]), width=100)
     lines = table.splitlines()
     first = next(line for line in lines if line.startswith("schedule "))
@@ -83,8 +84,9 @@ def test_caption_names_every_row_on_a_bound():
     assert "No row's gains" in bounds_sentence(Stub([{"optimizer": "ga", "at_bounds": ""}]))
     text = bounds_sentence(Stub([{"optimizer": "ga", "at_bounds": "G high (BINDS)"},
                                  {"optimizer": "nelder-mead", "at_bounds": ""},
-                                 {"optimizer": "schedule",
-                                  "at_bounds": "1 of 12 gain sets on a bound (G high)"}]))
+                                 {"optimizer": "schedule", "at_bounds": "",
+                                  "gain_sets_at_bounds": "1 of 12 gain sets on a bound "
+                                                         "(G high)"}]))
     assert "ga: G high (BINDS)" in text and "schedule: 1 of 12 gain sets" in text
     assert "nelder-mead" not in text
 

@@ -163,8 +163,11 @@ def lead_clause(comparison: Comparison) -> str:
 def bounds_sentence(comparison: Comparison) -> str:
     """Which rows' gains (or a policy's gain sets) sit on a bound of the box, "" if none:
     the gain cells mark their own as "(lo)" or "(hi)"."""
-    marked = [f"{row['optimizer']}: {row['at_bounds']}" for row in comparison.rows()
-              if row.get("at_bounds")]
+    marked = []
+    for row in comparison.rows():
+        marks = [m for m in (row.get("at_bounds"), row.get("gain_sets_at_bounds")) if m]
+        if marks:
+            marked.append(f"{row['optimizer']}: {'; '.join(marks)}")
     if not marked:
         return " No row's gains sit on a bound of the box."
     return (" On a bound of the box (best run; 'BINDS': the penalty falls beyond it): "

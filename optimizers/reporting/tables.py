@@ -118,10 +118,7 @@ def gain(key: str, spec: str = ".4g") -> Callable[[dict], str]:
     plain = number(key, spec)
 
     def cell(row: dict) -> str:
-        # The gains' own marks; a policy's "k of n gain sets on a bound (...)" is not
-        # about these gains (the caption says it).
-        marks = "; ".join(clause for clause in str(row.get("at_bounds") or "").split("; ")
-                          if "gain sets" not in clause)
+        marks = str(row.get("at_bounds") or "")
         for side, mark in (("low", "lo"), ("high", "hi")):
             if f"{key} {side}" in marks:
                 return f"{plain(row)} ({mark})"
