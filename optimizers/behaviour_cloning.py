@@ -28,21 +28,22 @@ __all__ = ["clone_into_actor", "nearest_choice", "teacher_dataset"]
 def teacher_dataset(env: Any, teacher: Callable[[np.ndarray], np.ndarray],
                     seeds: Sequence[int], initial_gains: np.ndarray | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Observations and the teacher's actions on the drives of ``seeds``.
+    """Observations and the teacher's actions on the drives of ``seeds`` (``env`` an
+    ``AdaptiveGain-v0``, driven by its ``run_policy``).
 
     Returns ``(observations (n, n_obs), actions (n, d))``, the teacher driving every
     window (so the observations are those its own gains produce).
     """
     observations, actions = [], []
+
+    def recorded(observation: np.ndarray) -> np.ndarray:
+        action = np.clip(np.asarray(teacher(observation), dtype=np.float32), -1.0, 1.0)
+        observations.append(np.asarray(observation, dtype=np.float32))
+        actions.append(action)
+        return action
+
     for seed in seeds:
-        observation, _ = env.reset(seed=int(seed), options={"initial_gains": initial_gains})
-        done = False
-        while not done:
-            action = np.clip(np.asarray(teacher(observation), dtype=np.float32), -1.0, 1.0)
-            observations.append(np.asarray(observation, dtype=np.float32))
-            actions.append(action)
-            observation, _, terminated, truncated, _ = env.step(action)
-            done = terminated or truncated
+        env.run_policy(recorded, int(seed), initial_gains)
     return np.array(observations), np.array(actions)
 
 

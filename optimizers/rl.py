@@ -64,9 +64,10 @@ __all__ = ["DEFAULT_TIMESTEPS", "PPOAdaptiveGain", "export_policy"]
 DEFAULT_TIMESTEPS = 4096
 #: Policies the actor can be cloned from before PPO (None: from scratch).
 TEACHERS = ("schedule", None)
-#: Domain-separation words of the teacher's and the validation drives' seeds.
+#: Domain-separation words of the teacher's, the validation and the typical drives' seeds.
 _TEACHER_WORD = 0x7EAC
 _VALIDATION_WORD = 0x7A1D
+_TYPICAL_WORD = 0x7E
 
 
 def drive_seeds(settings: Any, seed: int, word: int, n: int) -> list[int]:
@@ -416,21 +417,24 @@ class PPOAdaptiveGain(Optimizer):
         """
         env = make_env(settings, self.options["episode_s"])
         act = policy_callable(policy, env)
-        n = self.options["typical_drives"]
-        words = np.random.SeedSequence([settings.train_seed, seed, 0x7E]).generate_state(n)
-        units = [env.bounds.to_unit(env.run_policy(act, int(w)).gains) for w in words]
+        seeds = drive_seeds(settings, seed, _TYPICAL_WORD, self.options["typical_drives"])
+        units = [env.bounds.to_unit(env.run_policy(act, w).gains) for w in seeds]
         per_drive = [np.median(u, axis=0) for u in units]
         return np.array([*per_drive, np.median(np.concatenate(units), axis=0)])
 
-    def validation_penalty(self, policy: MLPPolicy, settings: Any, seed: int,
-                           initial_gains: np.ndarray | None) -> float:
-        """Mean window penalty of ``policy`` on the run's validation drives (training
-        drives of their own seeds, never the test's)."""
+    def validation_penalties(self, policies: dict[str, Any], settings: Any, seed: int,
+                             initial_gains: np.ndarray | None) -> dict[str, float]:
+        """Mean window penalty of each policy on the run's validation drives (training
+        drives of their own seeds, never the test's), all on one environment, which keeps
+        the drives of those seeds: each is drawn and simulated once."""
         env = make_env(settings, self.options["episode_s"])
-        act = policy_callable(policy, env)
-        words = drive_seeds(settings, seed, _VALIDATION_WORD, self.options["validation_drives"])
-        return float(np.mean(np.concatenate([env.run_policy(act, w, initial_gains).penalties
-                                             for w in words])))
+        seeds = drive_seeds(settings, seed, _VALIDATION_WORD, self.options["validation_drives"])
+        penalties = {}
+        for name, policy in policies.items():
+            act = policy_callable(policy, env)
+            penalties[name] = float(np.mean(np.concatenate(
+                [env.run_policy(act, s, initial_gains).penalties for s in seeds])))
+        return penalties
 
     def search(self, problem: Problem, seed: int) -> MLPPolicy:
         settings = self._settings(problem)
@@ -441,9 +445,8 @@ class PPOAdaptiveGain(Optimizer):
             self.refined_policy = self.train(settings, seed, teacher=teacher,
                                              initial_gains=base)
             candidates = {"cloned": self.cloned_policy, "refined": self.refined_policy}
-            self._validation = {name: self.validation_penalty(policy, settings, seed, base)
-                                for name, policy in candidates.items()}
-            self._validation["teacher"] = self.validation_penalty(teacher, settings, seed, base)
+            self._validation = self.validation_penalties(candidates | {"teacher": teacher},
+                                                         settings, seed, base)
             chosen = min(candidates, key=self._validation.__getitem__)
             self._validation["chosen"] = chosen  # type: ignore[assignment]
             return candidates[chosen]
