@@ -36,13 +36,14 @@ def main() -> None:
     baseline = best_of(5, lambda: LinearQuarterCar().measure(road[0], 500.0))
     print(f"baseline LinearQuarterCar.measure: {baseline * 1e3:.2f} ms per drive")
     constants = NonlinearQuarterCar()._constants()
+    substeps = NonlinearQuarterCar().substeps(500.0)  # the default 0.5 ms steps
     cases = {
         "half car (exact, 2 inputs)": (3, lambda: DEFAULT_HALF_CAR.measure(road[0], 500.0,
                                                                           20.0), 1),
         "nonlinear RK4 0.5 ms (default), compiled, 1 drive": (
-            5, lambda: rk4_states(road[:1], 500.0, 4, constants, compiled=True), 1),
+            5, lambda: rk4_states(road[:1], 500.0, substeps, constants, compiled=True), 1),
         "nonlinear RK4 0.5 ms, in Python, 1 drive": (
-            1, lambda: rk4_states(road[:1], 500.0, 4, constants, compiled=False), 1),
+            1, lambda: rk4_states(road[:1], 500.0, substeps, constants, compiled=False), 1),
         "nonlinear RK45 rtol 1e-6, 1 drive": (1, lambda: NonlinearQuarterCar(
             integrator="rk45").measure(road[0], 500.0), 1),
         "nonlinear RK45 rtol 1e-7, 1 drive": (1, lambda: NonlinearQuarterCar(

@@ -40,12 +40,34 @@ try:  # the compiled RK4 (optional: built where the install found a C compiler)
 except ImportError:  # pragma: no cover - depends on the install
     _quarter_car = None
 
-__all__ = ["COMPILED", "INTEGRATORS", "NonlinearQuarterCar", "QuarterCarResponse", "rk4_states"]
+__all__ = ["COMPILED", "INTEGRATORS", "NonlinearQuarterCar", "QuarterCarResponse", "rk4_states",
+           "scalar_force_law"]
 
-#: Whether the compiled RK4 is here (else :func:`rk4_states` runs in Python, ~100x slower).
+#: Whether the compiled RK4 is here (else :func:`rk4_states` runs in Python, ~150x slower).
 COMPILED = _quarter_car is not None
 #: Values of :attr:`NonlinearQuarterCar.integrator`.
 INTEGRATORS = ("rk4", "rk45")
+
+
+def scalar_force_law(constants: tuple[float, ...]):
+    """The right-hand side in Python floats, ``(zs, zu, zs', zu', zr) -> (zs', zu', zs'',
+    zu'')``, of the force-law ``constants`` (:meth:`NonlinearQuarterCar._constants`): the
+    Python RK4 and the one-drive RK45 both run it (numpy's per-call overhead on four
+    numbers would cost more than the arithmetic); ``road_env/_quarter_car.c`` is its C."""
+    ks, cubic, bump, gap, c_comp, c_reb, kt, floor, inv_ms, inv_mu = constants
+
+    def derivatives(zs: float, zu: float, vs: float, vu: float, zr: float
+                    ) -> tuple[float, float, float, float]:
+        d, v = zu - zs, vu - vs
+        force = d * (ks + cubic * d * d) + (c_comp if v > 0 else c_reb) * v
+        if bump != 0.0 and d > gap:
+            force += bump * (d - gap)
+        tyre = kt * (zr - zu)
+        if tyre < floor:
+            tyre = floor
+        return vs, vu, force * inv_ms, (tyre - force) * inv_mu
+
+    return derivatives
 
 
 def rk4_states(road: np.ndarray, fs: float, substeps: int, constants: tuple[float, ...],
@@ -55,8 +77,8 @@ def rk4_states(road: np.ndarray, fs: float, substeps: int, constants: tuple[floa
     ``constants`` as :meth:`NonlinearQuarterCar._constants` gives them.
 
     The compiled kernel where it was built (``compiled=None``: if available), else the same
-    arithmetic, operation for operation, in Python floats (``tests/test_plants.py`` checks
-    that the two agree to rounding).
+    arithmetic, operation for operation, in Python floats (:func:`scalar_force_law`;
+    ``tests/test_plants.py`` checks that the two agree number for number).
     """
     road = np.ascontiguousarray(road, dtype=float)
     states = np.zeros((road.shape[0], 4, road.shape[1]))
@@ -68,19 +90,7 @@ def rk4_states(road: np.ndarray, fs: float, substeps: int, constants: tuple[floa
         _quarter_car.rk4(road, float(fs), int(substeps),
                          np.ascontiguousarray(constants, dtype=float), states)
         return states
-    ks, cubic, bump, gap, c_comp, c_reb, kt, floor, inv_ms, inv_mu = constants
-
-    def rhs(zs: float, zu: float, vs: float, vu: float, zr: float
-            ) -> tuple[float, float, float, float]:
-        d, v = zu - zs, vu - vs
-        force = d * (ks + cubic * d * d) + (c_comp if v > 0 else c_reb) * v
-        if bump != 0.0 and d > gap:
-            force += bump * (d - gap)
-        tyre = kt * (zr - zu)
-        if tyre < floor:
-            tyre = floor
-        return vs, vu, force * inv_ms, (tyre - force) * inv_mu
-
+    rhs = scalar_force_law(constants)
     h = 1.0 / (fs * substeps)
     fraction = 1.0 / substeps
     for r, values in enumerate(road.tolist()):
@@ -274,21 +284,14 @@ class NonlinearQuarterCar:
     def _rhs_scalar(self, road: np.ndarray, rise: np.ndarray, fs: float):
         """Right-hand side for one drive in Python floats: numpy's per-call overhead on
         four-element arrays would cost more than the arithmetic."""
-        ks, cubic, bump, gap, c_comp, c_reb, kt, floor, inv_ms, inv_mu = self._constants()
+        derivatives = scalar_force_law(self._constants())
         road, rise = road.tolist(), rise.tolist()
         last = len(rise) - 1
 
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
-            zs, zu, vs, vu = y.tolist()
             position = t * fs
             k = min(int(position), last)
-            zr = road[k] + (position - k) * rise[k]
-            d, v = zu - zs, vu - vs
-            force = d * (ks + cubic * d * d) + (c_comp if v > 0 else c_reb) * v
-            if bump and d > gap:
-                force += bump * (d - gap)
-            tyre = max(kt * (zr - zu), floor)
-            return np.array([vs, vu, force * inv_ms, (tyre - force) * inv_mu])
+            return np.array(derivatives(*y.tolist(), road[k] + (position - k) * rise[k]))
 
         return rhs
 
