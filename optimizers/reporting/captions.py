@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from optimizers.comparison import NEAR_BEST, ORACLE_NAME, REFERENCE_NAME, VERY_NEAR_BEST
 from optimizers.structures import structures_sentence
+from road_env.roads import ISO_CLASSES
 
 if TYPE_CHECKING:
     from optimizers.comparison import Comparison
@@ -63,7 +64,7 @@ def conditions(settings) -> str:
     5-30 m/s"."""
     r = settings.randomisation
     classes = "".join(r.road_classes)
-    if len(classes) > 2 and classes in "ABCDEFGH":  # a run of classes
+    if len(classes) > 2 and classes in "".join(ISO_CLASSES):  # a run of classes
         classes = f"{classes[0]}-{classes[-1]}"
     low, high = r.speed_range
     speeds = f"{low:g} m/s" if low == high else f"{low:g}-{high:g} m/s"
