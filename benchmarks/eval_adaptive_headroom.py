@@ -56,13 +56,8 @@ def main() -> None:
     started = time.perf_counter()
     penalties, conditions = [], []
     for i, seed in enumerate(test.seeds):
-        drive_penalties = np.full((len(grid), test.env.n_windows), np.inf)
-        for k, gains in enumerate(grid):
-            result = test.env.evaluate_constant(gains, seed)
-            if not result.unstable:
-                drive_penalties[k] = result.penalties
-        penalties.append(drive_penalties)
-        drive = test.env.drive
+        penalties.append(test.grid_penalties(grid, seed))
+        drive = test.env.drive  # the drive of this seed (the grid's last reset)
         starts = (np.arange(test.env.n_windows) + 1) * test.env.window_s  # after the lead-in
         segment = np.searchsorted(drive.segment_starts, starts, side="right") - 1
         conditions.append([(segment[w], drive.classes[segment[w]],

@@ -261,18 +261,21 @@ class AdaptiveTest:
         return self.score_drives([self.oracle_drive(grid, seed) for seed in self.seeds],
                                  adaptive=True)
 
-    def oracle_drive(self, grid: np.ndarray, seed: int) -> DriveResult:
-        """One drive of :meth:`score_oracle`: each window the grid gains best on it."""
-        n = self.env.n_windows
-        penalties = np.full((len(grid), n), np.inf)
-        rms = np.full((len(grid), n), np.inf)
+    def grid_penalties(self, grid: np.ndarray, seed: int) -> np.ndarray:
+        """Window penalties of every gain of ``grid`` held over the drive of ``seed``,
+        ``(len(grid), n_windows)``; ``inf`` for unstable gains (unstable from the first
+        window)."""
+        penalties = np.full((len(grid), self.env.n_windows), np.inf)
         for k, gains in enumerate(grid):
             result = self.env.evaluate_constant(gains, seed)
-            if result.unstable:  # unstable gains: unstable from the first window
-                continue
-            penalties[k] = result.penalties
-            rms[k] = result.relative_rms
+            if not result.unstable:
+                penalties[k] = result.penalties
+        return penalties
+
+    def oracle_drive(self, grid: np.ndarray, seed: int) -> DriveResult:
+        """One drive of :meth:`score_oracle`: each window the grid gains best on it."""
+        penalties = self.grid_penalties(grid, seed)
         best = np.argmin(penalties, axis=0)
-        window = np.arange(n)
-        return DriveResult(float(-penalties[best, window].sum()), penalties[best, window],
-                           rms[best, window], grid[best], False)
+        chosen = penalties[best, np.arange(penalties.shape[1])]
+        # A window's relative RMS error is the root of its penalty (AdaptiveGainEnv.step).
+        return DriveResult(float(-chosen.sum()), chosen, np.sqrt(chosen), grid[best], False)
