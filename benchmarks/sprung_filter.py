@@ -25,7 +25,7 @@ The ratios are the car's own (the eval's "true ratios" row), so the numbers isol
 filter; batch recovery, zero-phase high-pass, scored as the eval: relative RMS error in
 1-20 Hz, 3 s skipped at each end.
 
-Run:  PYTHONPATH=$PWD python benchmarks/sprung_filter.py   (about 70 s)
+Run:  PYTHONPATH=$PWD python benchmarks/sprung_filter.py   (about 5 s)
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ import numpy as np
 import scipy.signal
 
 import road_env
+from road_env.calibration.noise_floor import BAND_HZ, band_noise_variance
 from road_env.filters import HighPass
 from road_env.plants import NonlinearQuarterCar
 from road_env.tyre_force import TyreForceRecovery
@@ -100,14 +101,10 @@ def wiener_bound(recovered, truth, recovery, fs, noise):
 def noise_floor(recovery, rs, fs, noise):
     """Predicted relative error of the noise alone, through high-pass and band-pass."""
     truth = HighPass().zero_phase(rs.road[0], fs)
-    sos = scipy.signal.butter(4, [1.0, 20.0], "bandpass", fs=fs, output="sos")
+    sos = scipy.signal.butter(4, BAND_HZ, "bandpass", fs=fs, output="sos")
     window = slice(round(ev.SKIP_S * fs), truth.size - round(ev.SKIP_S * fs))
     band = scipy.signal.sosfiltfilt(sos, truth)[window]
-    f = np.linspace(0.05, fs / 2, 20000)
-    _, h_band = scipy.signal.sosfreqz(sos, f, fs=fs)
-    _, h_high = scipy.signal.sosfreqz(HighPass().sos(fs), f, fs=fs)
-    gain = np.abs(h_band) ** 4 * np.abs(h_high) ** 4  # both zero-phase: squared twice
-    variance = np.trapezoid(recovery.noise_psd(f, fs, noise) * gain, f)
+    variance = band_noise_variance(recovery, fs, noise, HighPass(), BAND_HZ)
     return float(np.sqrt(variance / np.mean(band ** 2)))
 
 

@@ -18,7 +18,7 @@ import scipy.signal
 from road_env.filters import HighPass
 from road_env.tyre_force import TyreForceRecovery
 
-__all__ = ["noise_floor"]
+__all__ = ["BAND_HZ", "band_noise_variance", "noise_floor"]
 
 #: The band of the judging's error, Hz.
 BAND_HZ = (1.0, 20.0)
@@ -53,10 +53,21 @@ def noise_floor(recovery: TyreForceRecovery, accels: np.ndarray, fs: float,
     highpass = HighPass() if highpass is None else highpass
     sos = scipy.signal.butter(4, band_hz, "bandpass", fs=fs, output="sos")
     road = scipy.signal.sosfiltfilt(sos, highpass.zero_phase(recovery.recover(accels, fs), fs))
+    noise = band_noise_variance(recovery, fs, noise_std, highpass, band_hz)
+    signal = float(np.mean(road ** 2)) - noise
+    return math.sqrt(noise / signal) if signal > 0 else math.inf
+
+
+def band_noise_variance(recovery: TyreForceRecovery, fs: float, noise_std: float,
+                        highpass: HighPass | None = None,
+                        band_hz: tuple[float, float] = BAND_HZ) -> float:
+    """Variance (m^2) the accelerometer noise leaves in the recovered road after the
+    zero-phase ``highpass`` and the scoring's zero-phase band-pass (order 4) of
+    ``band_hz``: :meth:`TyreForceRecovery.noise_psd` through both filters' gains."""
+    highpass = HighPass() if highpass is None else highpass
+    sos = scipy.signal.butter(4, band_hz, "bandpass", fs=fs, output="sos")
     freqs = np.linspace(fs / 2 / 20000, fs / 2, 20000)
     _, band = scipy.signal.sosfreqz(sos, freqs, fs=fs)
     _, high = scipy.signal.sosfreqz(highpass.sos(fs), freqs, fs=fs)
     gain = np.abs(band) ** 4 * np.abs(high) ** 4  # both applied forward and backward
-    noise = float(np.trapezoid(recovery.noise_psd(freqs, fs, noise_std) * gain, freqs))
-    signal = float(np.mean(road ** 2)) - noise
-    return math.sqrt(noise / signal) if signal > 0 else math.inf
+    return float(np.trapezoid(recovery.noise_psd(freqs, fs, noise_std) * gain, freqs))
