@@ -10,9 +10,14 @@ import pytest
 import road_env
 from road_env import calibrate as cli
 from road_env.calibration import Drive, UnreliableCalibration, calibrate, fit_tyre_ratios
-from road_env.calibration.reliability import blind_problems, reference_problems
+from road_env.calibration.reliability import (
+    MAX_PRIOR_SHIFT,
+    blind_problems,
+    reference_problems,
+)
 from road_env.gainfile import GainFile, read_gain_file, write_gain_file
 from road_env.plants import NonlinearQuarterCar
+from road_env.road_library import TEST_CARS, bent_profile, drive_profile
 from road_env.vehicle import THESIS_CAR, QuarterCar
 
 FS = 200.0
@@ -63,14 +68,36 @@ def test_a_power_law_road_with_random_amplitudes_is_accepted():
     fit = fit_tyre_ratios([drive(0.0, seed=2)], (THESIS_CAR.ms / THESIS_CAR.kt,
                                                   THESIS_CAR.mu / THESIS_CAR.kt))
     assert 0.7 < fit.misfit < 1.25
+    assert max(abs(z) for z in fit.prior_shift) < MAX_PRIOR_SHIFT
     assert blind_problems(fit, [15.0]) == []
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_a_bent_road_that_passes_the_misfit_is_refused_by_the_prior_shift(seed):
+    # The road library's bent road (w 2 -> 3.2 at 0.4 cycles/m) under the ks x3 car: the
+    # spectrum's misfit and smoothed bend stay inside their limits, while the straight
+    # prior has moved ms/kt by about 30 %; a baseline free to bend moves it back.
+    car = TEST_CARS["production"]
+    rng = np.random.default_rng(seed)
+    profile = bent_profile(rng, 15.0 * 31 + 20, 0.01)
+    measured = drive_profile(rng, car, profile, 15.0, FS, 30.0).measured
+    fit = fit_tyre_ratios([Drive(measured, FS, "both", 15.0, name="bent.csv")],
+                          (THESIS_CAR.ms / THESIS_CAR.kt, THESIS_CAR.mu / THESIS_CAR.kt))
+    a_true = car.ratios(FS)[0]
+    assert fit.a / a_true - 1 < -0.2  # the straight prior's bias
+    assert abs(fit.bent.a / a_true - 1) < 0.1  # the bent baseline's answer is near
+    assert blind_problems(dataclasses.replace(fit, prior_shift=(0.0, 0.0)), [15.0]) == []
+    assert abs(fit.prior_shift[0]) > MAX_PRIOR_SHIFT
+    (problem,) = blind_problems(fit, [15.0])
+    assert "baseline free to bend moves ms/kt by +" in problem
+    assert "other speeds" in problem and "surveyed section" in problem
 
 
 def test_excitation_near_the_modes_and_reference_problems(bent):
     fit = fit_tyre_ratios([bent], (THESIS_CAR.ms / THESIS_CAR.kt,
                                    THESIS_CAR.mu / THESIS_CAR.kt))
     freqs, usable = fit.usable[0]
-    quiet = dataclasses.replace(fit, misfit=1.0, systematic_db=0.0,
+    quiet = dataclasses.replace(fit, misfit=1.0, systematic_db=0.0, prior_shift=(0.0, 0.0),
                                 usable=((freqs, usable & (freqs < 6.0)),))
     problems = blind_problems(quiet, [15.0, 25.0], (1.2, 10.0))
     assert len(problems) == 1 and "wheel hop (10 Hz)" in problems[0]

@@ -118,6 +118,13 @@ class SpectralFit:
     ungated : SpectralFit, optional
         The fit before the events were gated out, where some were (its prior must hold
         too: :func:`road_env.calibration.reliability.blind_problems`).
+    bent : SpectralFit, optional
+        The same fit with each drive's baseline free to bend (a curvature in log-log).
+    prior_shift : (float, float)
+        How far the straight power-law prior moved ``(log a, log b)`` from the bent fit's
+        answer, in sigmas of their difference (the bent fit's variance less the straight
+        fit's, as for nested least squares): near 0 where the road is one power law,
+        several where it bends and the prior has biased the ratios.
     segment_excess : (float, float), optional
         RMS of the deviations of ``(a, b)`` fitted on disjoint segments of the drives
         (:data:`SCATTER_SEGMENTS` per drive) from the drives' ``(a, b)``, each over the
@@ -149,6 +156,8 @@ class SpectralFit:
     event_share: tuple[float, ...] = ()
     ungated: SpectralFit | None = None
     segment_excess: tuple[float, float] | None = None
+    bent: SpectralFit | None = None
+    prior_shift: tuple[float, float] = (0.0, 0.0)
 
 
 class _DriveSpectrum:
@@ -256,12 +265,34 @@ def fit_tyre_ratios(drives: list[Drive] | tuple[Drive, ...], start: tuple[float,
     # by that excess (a Birge ratio; measured on the road set: 87 % of the ratios within
     # 2 sigma -> 94 %, one drive each; 0.6-1.6 on the idealised
     # drives of tests/test_calibration.py, whose spread test still passes).
+    # The same fit with a baseline free to bend: the body mode and the wheel hop are
+    # local features a curvature across the band cannot mimic, so where the road is one
+    # power law the ratios stay; where it bends, the straight prior had moved them.
+    try:
+        bent = _fit_parts(parts, drives, a0, b0, bend=True)
+    except (ValueError, np.linalg.LinAlgError):
+        bent = None
+    if bent is not None:
+        fit = dataclasses.replace(fit, bent=bent, prior_shift=_prior_shift(fit, bent))
     excess = _segment_excess(drives, parts, events, fit, a0, b0)
     if excess is not None:
         fit = dataclasses.replace(fit, a_std=fit.a_std * max(1.0, excess[0]),
                                   b_std=fit.b_std * max(1.0, excess[1]),
                                   segment_excess=excess)
     return fit
+
+
+def _prior_shift(straight: SpectralFit, bent: SpectralFit) -> tuple[float, float]:
+    """``(log a, log b)`` of the straight fit less the bent one's, over the sigma of that
+    difference (the nested fit's variance less the straight one's; the bent fit's alone
+    where that is not larger)."""
+    shifts = []
+    for value, std, bent_value, bent_std in ((straight.a, straight.a_std, bent.a, bent.a_std),
+                                             (straight.b, straight.b_std, bent.b, bent.b_std)):
+        var_s, var_b = (std / value) ** 2, (bent_std / bent_value) ** 2
+        var = var_b - var_s if var_b > var_s else var_b
+        shifts.append(math.log(value / bent_value) / math.sqrt(var) if var > 0 else 0.0)
+    return shifts[0], shifts[1]
 
 
 def _segment_excess(drives: tuple[Drive, ...], parts: list[_DriveSpectrum],
@@ -302,9 +333,11 @@ def recovered_road(drive: Drive, a: float, b: float) -> np.ndarray:
     return wheel_travel(unsprung, drive.fs) + a * sprung + b * unsprung
 
 
-def _fit_parts(parts: list[_DriveSpectrum], drives: tuple[Drive, ...], a0: float, b0: float
-               ) -> SpectralFit:
-    """The power-law fit of :func:`fit_tyre_ratios` over the drives' binned spectra."""
+def _fit_parts(parts: list[_DriveSpectrum], drives: tuple[Drive, ...], a0: float, b0: float,
+               *, bend: bool = False) -> SpectralFit:
+    """The power-law fit of :func:`fit_tyre_ratios` over the drives' binned spectra; with
+    ``bend``, each drive's baseline also has a curvature ``q (log f - mean)^2`` (a spectrum
+    free to bend, :attr:`SpectralFit.bent`)."""
     masks, weights, logs = [], [], []
     for part, drive in zip(parts, drives, strict=True):
         mask = part.usable(a0, b0)
@@ -318,23 +351,31 @@ def _fit_parts(parts: list[_DriveSpectrum], drives: tuple[Drive, ...], a0: float
         weights.append(np.sqrt(part.bins.counts[mask]))
         logs.append(part.bins.centres[mask])
 
+    per = 3 if bend else 2  # baseline coefficients per drive
+    curves = [(x - x.mean()) ** 2 for x in logs]
+
+    def baseline(theta: np.ndarray, k: int) -> np.ndarray:
+        c, w = theta[2 + per * k], theta[3 + per * k]
+        line = c - w * logs[k]
+        return line + theta[4 + per * k] * curves[k] if bend else line
+
     def residuals(theta: np.ndarray) -> np.ndarray:
         a, b = a0 * math.exp(theta[0]), b0 * math.exp(theta[1])
         out = []
         for k, part in enumerate(parts):
             log_psd = np.log(part.binned(a, b)[masks[k]])
-            c, w = theta[2 + 2 * k], theta[3 + 2 * k]
-            out.append(weights[k] * (log_psd - c + w * logs[k]))
+            out.append(weights[k] * (log_psd - baseline(theta, k)))
         return np.concatenate(out)
 
     theta0 = [0.0, 0.0]
     start_residuals = []
     for k, part in enumerate(parts):
         c, w, res = _power_law_fit(np.log(part.binned(a0, b0)[masks[k]]), logs[k], weights[k])
-        theta0 += [c, w]
+        theta0 += [c, w, 0.0] if bend else [c, w]
         start_residuals.append(res)
+    scale = [1.0, 0.1, 0.1] if bend else [1.0, 0.1]
     solution = scipy.optimize.least_squares(
-        residuals, np.array(theta0), x_scale=np.array([0.1, 0.1] + [1.0, 0.1] * len(parts)),
+        residuals, np.array(theta0), x_scale=np.array([0.1, 0.1] + scale * len(parts)),
         method="lm")
     jac = solution.jac
     dof = max(jac.shape[0] - jac.shape[1], 1)
@@ -347,8 +388,11 @@ def _fit_parts(parts: list[_DriveSpectrum], drives: tuple[Drive, ...], a0: float
     spectra = []
     for k, part in enumerate(parts):
         f = np.exp(part.bins.centres)
-        c, w = solution.x[2 + 2 * k], solution.x[3 + 2 * k]
-        spectra.append((f, part.binned(a0, b0), part.binned(a, b), np.exp(c - w * np.log(f))))
+        c, w = solution.x[2 + per * k], solution.x[3 + per * k]
+        law = c - w * np.log(f)
+        if bend:
+            law = law + solution.x[4 + per * k] * (np.log(f) - logs[k].mean()) ** 2
+        spectra.append((f, part.binned(a0, b0), part.binned(a, b), np.exp(law)))
     counts = np.concatenate([part.bins.counts[mask] for part, mask in
                              zip(parts, masks, strict=True)]).astype(float)
     expected = float(np.mean(counts * scipy.special.polygamma(1, counts)))
@@ -379,7 +423,7 @@ def _fit_parts(parts: list[_DriveSpectrum], drives: tuple[Drive, ...], a0: float
         scatter_ratio=scatter_ratio,
         usable=tuple((np.exp(part.bins.centres), part.usable(a, b)) for part in parts),
         a=a, b=b, a_std=a * math.sqrt(cov[0, 0]), b_std=b * math.sqrt(cov[1, 1]),
-        waviness=tuple(float(solution.x[3 + 2 * k]) for k in range(len(parts))),
+        waviness=tuple(float(solution.x[3 + per * k]) for k in range(len(parts))),
         residual_db_start=to_db * float(np.sqrt(np.mean(np.concatenate(start_residuals) ** 2))),
         residual_db=to_db * float(np.sqrt(np.mean(fitted ** 2))),
         noise_std=tuple(part.noise_std for part in parts),

@@ -32,13 +32,21 @@ import numpy as np
 from road_env.calibration.blind import SpectralFit
 from road_env.calibration.identify import CarIdentification
 
-__all__ = ["MAX_MISFIT", "MAX_SYSTEMATIC_DB", "blind_problems", "reference_problems",
-           "systematic_limit"]
+__all__ = ["MAX_MISFIT", "MAX_PRIOR_SHIFT", "MAX_SYSTEMATIC_DB", "MIN_PRIOR_SHIFT",
+           "blind_problems",
+           "reference_problems", "systematic_limit"]
 
 #: Largest misfit (residual power over the periodogram's scatter) a blind fit may leave.
 MAX_MISFIT = 1.25
 #: Largest smoothed residual, dB, where there is no scatter to hide a bend.
 MAX_SYSTEMATIC_DB = 0.3
+#: Largest shift of a ratio, in sigmas, between the straight prior's fit and the one whose
+#: baseline may bend (road set: ISO and other power-law roads 1.4 at most, road events 1.9;
+#: bent roads 2.4-10).
+MAX_PRIOR_SHIFT = 2.5
+#: ... and by at least this share of the ratio: a shift too small to matter to the
+#: recovery (3 % of ms/kt costs about 0.03 of relative error) is not a reason to refuse.
+MIN_PRIOR_SHIFT = 0.05
 #: Share of the spectrum's bins around a mode (within a factor MODE_SPAN) that must be above
 #: the noise.
 MIN_MODE_SHARE = 0.5
@@ -66,6 +74,17 @@ def _shape_problems(fit: SpectralFit, helps: str, when: str) -> list[str]:
             f"{fit.systematic_db:.2f} dB (smoothed over a third of a decade; its scatter "
             f"explains {systematic_limit(fit):.2f} dB): the road is not one power law, so the "
             f"blind ratios are biased; what would help: {helps}"]
+    shifts = fit.prior_shift
+    moved = (0.0, 0.0) if fit.bent is None else (fit.bent.a / fit.a - 1, fit.bent.b / fit.b - 1)
+    if any(abs(z) > MAX_PRIOR_SHIFT and abs(m) > MIN_PRIOR_SHIFT
+           for z, m in zip(shifts, moved, strict=True)):
+        a_bent, b_bent = fit.bent.a, fit.bent.b
+        return [
+            f"the blind ratios{when} rest on the road being one power law: a baseline free to "
+            f"bend moves ms/kt by {100 * (a_bent / fit.a - 1):+.0f} % ({abs(shifts[0]):.1f} "
+            f"sigma) and mu/kt by {100 * (b_bent / fit.b - 1):+.0f} % ({abs(shifts[1]):.1f} "
+            f"sigma), above {MAX_PRIOR_SHIFT:g} sigma and {100 * MIN_PRIOR_SHIFT:g} %: the "
+            f"road's spectrum bends, so the ratios are biased; what would help: {helps}"]
     return []
 
 
