@@ -33,7 +33,9 @@ Run:  PYTHONPATH=$PWD python benchmarks/eval_calibration.py [--start GAINS.json]
 ``--blind-speeds``: blind tyre-force calibration (both accelerometers) on one stand-in
 measured road (bent spectrum, random Fourier amplitudes), from one drive at 15 m/s (the
 power-law prior fails: refused) and from three drives of it at 8, 15 and 25 m/s (the speed
-criterion), then the runtime on another road of that spectrum at 12 and 20 m/s.
+criterion): 36 s each (288, 540 and 900 m of the road: different stretches of it), and
+over the same 288 m at each speed; then the runtime on another road of that spectrum at
+12 and 20 m/s.
 """
 
 from __future__ import annotations
@@ -160,9 +162,10 @@ def section_drive(plant, kind: str, seed: int, speed: float, duration: float = 3
 
 
 def one_road_at_speeds(plant, seed: int, speeds: tuple[float, ...], duration: float = 36.0,
-                       random_amplitudes: bool = True):
+                       random_amplitudes: bool = True, same_section: bool = False):
     """One stand-in measured road (bent spectrum, random amplitudes) driven at each speed:
-    ``[(road, measured, speed), ...]``."""
+    ``[(road, measured, speed), ...]``; ``duration`` s each, or with ``same_section`` the
+    same stretch of road at every speed (``duration`` s at the slowest)."""
     rng = np.random.default_rng(seed)
     spacing = 0.02
     n = 1 << 16
@@ -177,7 +180,8 @@ def one_road_at_speeds(plant, seed: int, speeds: tuple[float, ...], duration: fl
     x = np.arange(n) * spacing
     out = []
     for speed in speeds:
-        t = np.arange(round(duration * FS)) / FS
+        seconds = duration * min(speeds) / speed if same_section else duration
+        t = np.arange(round(seconds * FS)) / FS
         road = np.interp(speed * t, x, profile)
         road -= road[0]
         accel = plant.measure(road, FS)
@@ -199,10 +203,15 @@ def blind_speeds() -> None:
                           ("far (25-55 % off)", CARS["far (25-55 % off)"]),
                           ("real car stand-in (ks x3)", REAL_CAR)):
         plant = NonlinearQuarterCar(car=car, sensors="both")
-        runs = one_road_at_speeds(plant, 1, (8.0, 15.0, 25.0))
+        speeds = (8.0, 15.0, 25.0)
+        runs = one_road_at_speeds(plant, 1, speeds)
+        same = one_road_at_speeds(plant, 1, speeds, same_section=True)
         tests = one_road_at_speeds(plant, 2, (12.0, 20.0))
         drives = [Drive(m, FS, "both", v, name=f"{v:g} m/s") for _, m, v in runs]
-        for label, chosen in (("one, 15 m/s", drives[1:2]), ("three, 8/15/25 m/s", drives)):
+        section = [Drive(m, FS, "both", v, name=f"{v:g} m/s") for _, m, v in same]
+        for label, chosen in (("one, 15 m/s", drives[1:2]),
+                              ("three, 8/15/25 m/s, 36 s each", drives),
+                              (f"three, 8/15/25 m/s, the same {36 * speeds[0]:g} m", section)):
             try:
                 result = calibrate(start, chosen)
             except UnreliableCalibration as error:

@@ -7,8 +7,10 @@ bridge joints and potholes on an ISO B road, and every measured profile that
 checkout and ``$ROAD_ENV_PROFILES``, or ``--profiles``), driven from just before their flat
 lead-ins end: roads at ``--speeds``, rough test courses (IRI over 10 m/km) at
 ``--course-speeds``. Cars: ``road_env.road_library.TEST_CARS``
-(nonlinear, lift-off, noise). Each car drives each road at each speed for ``--duration`` s
-at 500 Hz.
+(nonlinear, lift-off, noise). Each car drives each synthetic road at each speed for
+``--duration`` s at 500 Hz, and the same stretch of each measured profile at every speed
+(``--measured-duration`` s at the slowest): the speed criterion compares one stretch of
+road at several speeds.
 
 For each drive, the relative RMS error in 1-20 Hz (``benchmarks/eval_calibration.py``'s
 ``scores``: zero-phase band-pass of both roads after the high-pass, the ends left out) of
@@ -126,8 +128,8 @@ def recover(recovery: TyreForceRecovery, measured: np.ndarray, runtime: bool,
 
 
 def evaluate(kind: str, profile_for: Callable[[float], RoadProfile], car_name: str,
-             speeds: list[float], duration: float, runtime: bool, seed: int
-             ) -> tuple[dict, list[str]]:
+             speeds: list[float], duration: float, runtime: bool, seed: int,
+             same_section: bool = False) -> tuple[dict, list[str]]:
     """Scores of one car on one road kind at every speed; and the refusals' reasons."""
     car = TEST_CARS[car_name]
     start = GainFile.create_tyre_force(THESIS_CAR, FS)
@@ -138,7 +140,11 @@ def evaluate(kind: str, profile_for: Callable[[float], RoadProfile], car_name: s
     for speed in speeds:
         profile = profile_for(speed)
         length = float(profile.distance[-1])
-        seconds = min(duration, length / speed - 0.1)
+        # A measured profile is one stretch of road: every speed drives the same stretch
+        # (``duration`` s at the slowest speed, at most the profile), as the speed
+        # criterion needs; a synthetic road is stationary, driven ``duration`` s at each.
+        seconds = (min(duration * min(speeds), length - 0.1 * max(speeds)) / speed
+                   if same_section else min(duration, length / speed - 0.1))
         if seconds < 12.0:
             reasons.append(f"{kind} at {speed:g} m/s: the profile holds {length / speed:.3g} s, "
                            f"under the 12 s a drive needs here")
@@ -206,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
                              f"(rough test courses; default 3 5); smoother ones at --speeds")
     parser.add_argument("--duration", type=float, default=30.0, help="s per drive")
     parser.add_argument("--measured-duration", type=float, default=60.0,
-                        help="s per drive on a measured profile, at most its length")
+                        help="s per drive on a measured profile at the slowest speed (the "
+                             "same stretch at every speed), at most its length")
     parser.add_argument("--cars", nargs="+", choices=sorted(TEST_CARS),
                         default=list(TEST_CARS))
     parser.add_argument("--kinds", nargs="+", choices=sorted(SYNTHETIC), default=list(SYNTHETIC),
@@ -257,7 +264,8 @@ def main(argv: list[str] | None = None) -> int:
     for index, (kind, (profile_for, _, speeds, duration)) in enumerate(roads.items()):
         for car_name in args.cars:
             result, reasons = evaluate(kind, profile_for, car_name, speeds, duration,
-                                       args.runtime, args.seed + 100 * index)
+                                       args.runtime, args.seed + 100 * index,
+                                       same_section=kind.startswith("measured:"))
             all_reasons += reasons
             rows, joint = result["rows"], result["joint"]
             if not rows:

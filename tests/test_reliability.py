@@ -11,6 +11,8 @@ import road_env
 from road_env import calibrate as cli
 from road_env.calibration import Drive, UnreliableCalibration, calibrate, fit_tyre_ratios
 from road_env.calibration.reliability import (
+    MAX_BLIND_AIRBORNE,
+    MAX_BLIND_SIGMA,
     MAX_PRIOR_SHIFT,
     blind_problems,
     reference_problems,
@@ -139,3 +141,29 @@ def test_iso_roads_are_not_refused():
     result = calibrate(GainFile.create_tyre_force(THESIS_CAR, FS),
                        [Drive(rs.measured[0], FS, "both", 20.0)])
     assert result.problems == ()
+
+
+def test_lift_off_and_unidentified_ratios_refuse_a_blind_fit():
+    fit = fit_tyre_ratios([drive(0.0, seed=2)], (THESIS_CAR.ms / THESIS_CAR.kt,
+                                                  THESIS_CAR.mu / THESIS_CAR.kt))
+    assert blind_problems(fit, [15.0], airborne_share=MAX_BLIND_AIRBORNE,
+                          relative_stds=(MAX_BLIND_SIGMA, 0.01)) == []  # at the limits
+    (flying,) = blind_problems(fit, [15.0], airborne_share=0.0143)
+    assert "leaves the road in 1.43 % of the samples" in flying and "--profile" in flying
+    (weak,) = blind_problems(fit, [8.0, 15.0], relative_stds=(0.02, 3.87))
+    assert "do not identify mu/kt (+-387 %)" in weak and "ms/kt" not in weak
+    (nan,) = blind_problems(fit, [8.0, 15.0], relative_stds=(float("nan"), 0.01))
+    assert "ms/kt (+-nan %)" in nan
+
+
+def test_calibrate_refuses_a_drive_with_the_wheel_in_the_air():
+    rng = np.random.default_rng(5)
+    n = round(30.0 * FS)
+    road = bent_road(rng, n, 15.0 / FS, 0.0) * 8.0  # class D-E at 15 m/s: the tyre hops
+    accel = NonlinearQuarterCar(car=CAR).measure(road, FS)
+    rough = Drive(accel + 0.02 * rng.standard_normal(accel.shape), FS, "both", 15.0,
+                  name="rough.csv")
+    start = GainFile.create_tyre_force(THESIS_CAR, FS)
+    forced = calibrate(start, [rough], force=True)
+    assert any("leaves the road in" in p for p in forced.problems)
+    assert "% of the samples airborne" in forced.extra["tyre lift-off"]

@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 
 from road_env.calibration import CalibrationError, Drive, UnreliableCalibration, calibrate
-from road_env.calibration.speeds import fit_tyre_ratios_across_speeds, speed_diverse
+from road_env.calibration.speeds import (
+    fit_tyre_ratios_across_speeds,
+    segment_excess,
+    speed_diverse,
+)
 from road_env.gainfile import GainFile
 from road_env.plants import NonlinearQuarterCar
 from road_env.vehicle import THESIS_CAR, QuarterCar
@@ -68,3 +72,47 @@ def test_one_speed_is_not_diverse(drives):
     assert speed_diverse(drives) and not speed_diverse(drives[:1])
     with pytest.raises(CalibrationError, match="speeds at least"):
         fit_tyre_ratios_across_speeds(drives[1:2] * 2, START)
+
+
+def stretch_drives(profile: np.ndarray, spacing: float, distance: float | None,
+                   seconds: float = 24.0) -> list[Drive]:
+    """The linear car (no noise) over ``profile`` at 8 and 15 m/s: the same ``distance`` m at
+    both speeds, or ``seconds`` s at each (different stretches) when ``distance`` is None."""
+    x = np.arange(profile.size) * spacing
+    plant = NonlinearQuarterCar(car=CAR, rebound_factor=1.0, compression_factor=1.0,
+                                progression_travel=1e9, bump_stop_gap=1e9,
+                                tyre_lift_off=False)
+    out = []
+    for speed in (8.0, 15.0):
+        duration = seconds if distance is None else distance / speed
+        t = np.arange(round(duration * FS)) / FS
+        road = np.interp(speed * t, x, profile)
+        out.append(Drive(plant.measure(road - road[0], FS), FS, "both", speed,
+                         name=f"{speed:g} m/s"))
+    return out
+
+
+def test_one_stretch_of_road_at_two_speeds_gives_the_ratios_whatever_its_spectrum():
+    # A road whose second half is four times rougher than its first (not stationary): over
+    # the same 190 m at both speeds, the recovered road is the same road, and the spectra
+    # agree at the true ratios only. Driven 24 s at each speed instead (190 m, then 360 m:
+    # the slow drive never reaches the rough half), they disagree at the true ratios.
+    rng = np.random.default_rng(7)
+    spacing = 0.02
+    profile = bent_profile(rng, 1 << 15, spacing)
+    profile[9500:] *= 2.0  # from 190 m on
+    a, b = CAR.ms / CAR.kt, CAR.mu / CAR.kt - 1.0 / (12 * FS * FS)
+    same = fit_tyre_ratios_across_speeds(stretch_drives(profile, spacing, 190.0), START)
+    assert abs(same.a / a - 1) < 0.01 and abs(same.b / b - 1) < 0.01  # sampling: 0.3-0.5 %
+    apart = fit_tyre_ratios_across_speeds(stretch_drives(profile, spacing, None), START)
+    assert abs(apart.a / a - 1) > 0.05 or abs(apart.b / b - 1) > 0.05
+    assert apart.residual_db > 5 * same.residual_db
+
+
+def test_segment_excess_is_near_one_where_the_sigma_is_right(drives):
+    fit = fit_tyre_ratios_across_speeds(drives, START)
+    excess = segment_excess(drives, fit, START)
+    assert excess is not None and all(0.1 < e < 3.0 for e in excess)
+    assert segment_excess([d for d in drives], fit, START) == excess  # deterministic
+    short = [Drive(d.accelerations[:, : round(15 * FS)], FS, "both", d.speed) for d in drives]
+    assert segment_excess(short, fit, START) is None  # one 10 s segment per drive only

@@ -43,7 +43,12 @@ from road_env.calibration.reference import (
 from road_env.calibration.reliability import blind_problems, reference_problems
 from road_env.calibration.retune import retune_gains
 from road_env.calibration.spectra import accelerometer_noise_std
-from road_env.calibration.speeds import fit_tyre_ratios_across_speeds, speed_diverse
+from road_env.calibration.speeds import (
+    SCATTER_SEGMENTS,
+    fit_tyre_ratios_across_speeds,
+    segment_excess,
+    speed_diverse,
+)
 from road_env.gainfile import GainFile, Provenance
 from road_env.tyre_force import DEFAULT_LEAK, TyreForceRecovery
 from road_env.vehicle import QuarterCar
@@ -143,16 +148,19 @@ def _noise_floor_text(recovery: TyreForceRecovery, drives: tuple[Drive, ...],
             f"noise alone, per drive: {', '.join(parts)}")
 
 
-def _lift_off_text(drives: tuple[Drive, ...], mu_per_ms: float, kind: str) -> str:
+def _lift_off_share(drives: tuple[Drive, ...], mu_per_ms: float) -> float:
     """The share of samples airborne, found from both accelerometers."""
-    flags = np.concatenate([
+    return airborne_share(np.concatenate([
         airborne_mask(d.accelerations, mu_per_ms,
                       noise_std=accelerometer_noise_std(d.channel("sprung_accel"), d.fs))
-        for d in drives])
-    share = 100 * airborne_share(flags)
+        for d in drives]))
+
+
+def _lift_off_text(share: float, kind: str) -> str:
     how = ("left out of the fit" if kind == "reference" else
            "inside the blind spectral fits (which assume the tyre on the road)")
-    return f"{share:.2f} % of the samples airborne (found from both accelerometers), {how}"
+    return (f"{100 * share:.2f} % of the samples airborne (found from both accelerometers, "
+            f"with the calibrated and the start car's mu/ms, the larger), {how}")
 
 
 def _blind_tyre(drives: tuple[Drive, ...], start_ratios: tuple[float, float],
@@ -173,6 +181,15 @@ def _blind_tyre(drives: tuple[Drive, ...], start_ratios: tuple[float, float],
     shape = blind_problems(spectrum, speeds, None)
     if shape and speed_diverse(drives):
         fit = fit_tyre_ratios_across_speeds(drives, start_ratios, noise_std=noise_std)
+        # The curvature's sigma trusts the bins; segments of the drives fitted alone
+        # scatter by more where the fit follows what is not the car (as for the power law).
+        excess = segment_excess(drives, fit, start_ratios, noise_std=noise_std)
+        if excess is not None:
+            fit = replace(fit, a_std=fit.a_std * max(1.0, excess[0]),
+                          b_std=fit.b_std * max(1.0, excess[1]))
+            extra["speed criterion sigma"] = (
+                f"widened by the scatter of {SCATTER_SEGMENTS} segments' fits: x"
+                f"{max(1.0, excess[0]):.2f} (ms/kt), x{max(1.0, excess[1]):.2f} (mu/kt)")
         extra["speed criterion"] = (
             f"the recovered road is not one power law ({spectrum.residual_db:.2f} dB, misfit "
             f"{spectrum.misfit:.2f}): ms/kt and mu/kt from the agreement of its spatial "
@@ -344,10 +361,15 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
 
     # Refuse what the data cannot support, before anything is written.
     problems: list[str] = []
+    # Found with the calibrated car's mu/ms and with the start car's, the larger: a blind
+    # fit the lift-off has biased also biases its own detection.
+    lift_off = (max(_lift_off_share(drives, car.mu / car.ms) for car in (gain_file.car, car0))
+                if have_both else None)
     if spectrum is not None:
         problems += blind_problems(spectrum, [d.speed for d in drives if d.speed is not None],
                                    gain_file.car.undamped_natural_frequencies(),
-                                   check_shape=not by_speed)
+                                   check_shape=not by_speed, airborne_share=lift_off,
+                                   relative_stds=(a_std / a, b_std / b))
     if identification is not None:
         problems += reference_problems(identification)
     if problems and not force:
@@ -365,9 +387,8 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
     notes = (f"calibrated {method} car, {how}, from {_describe(drives)}; start car "
              f"{car0.as_dict()} (start file sha256 {start.fingerprint()[:12]}); "
              f"{_parameter_text(parameters)}")
-    if "tyre lift-off" not in extra and have_both:
-        car = gain_file.car
-        extra["tyre lift-off"] = _lift_off_text(drives, car.mu / car.ms, kind)
+    if "tyre lift-off" not in extra and lift_off is not None:
+        extra["tyre lift-off"] = _lift_off_text(lift_off, kind)
     for key in ("road events", "speed criterion", "noise floor", "identification", "tyre lift-off",
                 "tyre lift-off dropped", "gains"):
         if key in extra:

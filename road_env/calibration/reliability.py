@@ -32,9 +32,9 @@ import numpy as np
 from road_env.calibration.blind import SpectralFit
 from road_env.calibration.identify import CarIdentification
 
-__all__ = ["MAX_MISFIT", "MAX_PRIOR_SHIFT", "MAX_SYSTEMATIC_DB", "MIN_PRIOR_SHIFT",
-           "blind_problems",
-           "reference_problems", "systematic_limit"]
+__all__ = ["MAX_BLIND_AIRBORNE", "MAX_BLIND_SIGMA", "MAX_MISFIT", "MAX_PRIOR_SHIFT",
+           "MAX_SYSTEMATIC_DB", "MIN_PRIOR_SHIFT", "blind_problems", "reference_problems",
+           "systematic_limit"]
 
 #: Largest misfit (residual power over the periodogram's scatter) a blind fit may leave.
 MAX_MISFIT = 1.25
@@ -47,6 +47,13 @@ MAX_PRIOR_SHIFT = 2.5
 #: ... and by at least this share of the ratio: a shift too small to matter to the
 #: recovery (3 % of ms/kt costs about 0.03 of relative error) is not a reason to refuse.
 MIN_PRIOR_SHIFT = 0.05
+#: Largest share of samples with the wheel in the air a blind calibration accepts: its
+#: spectra assume the tyre on the road (the tyre-force identity), and on the road set's
+#: test courses (1-43 % airborne) the blind ratios missed by 20-66 % at +-3-12 %.
+MAX_BLIND_AIRBORNE = 0.01
+#: Largest stated one-sigma (relative) of a blind ratio: beyond it the drives do not
+#: identify the ratio (as for a reference calibration's parameters).
+MAX_BLIND_SIGMA = 0.25
 #: Share of the spectrum's bins around a mode (within a factor MODE_SPAN) that must be above
 #: the noise.
 MIN_MODE_SHARE = 0.5
@@ -101,7 +108,9 @@ def _what_helps(speeds: list[float]) -> str:
 
 def blind_problems(fit: SpectralFit, speeds: list[float],
                    modes_hz: tuple[float, float] | None = None, *,
-                   check_shape: bool = True) -> list[str]:
+                   check_shape: bool = True,
+                   airborne_share: float | None = None,
+                   relative_stds: tuple[float, float] | None = None) -> list[str]:
     """Why a blind spectral fit cannot be trusted; empty when it can.
 
     Parameters
@@ -115,9 +124,30 @@ def blind_problems(fit: SpectralFit, speeds: list[float],
     check_shape : bool
         Check the power-law prior (False where the speed criterion, which has none, gave
         the ratios).
+    airborne_share : float, optional
+        Share of the samples with the wheel in the air, found from both accelerometers
+        (:func:`road_env.calibration.liftoff.airborne_mask`).
+    relative_stds : (float, float), optional
+        The stated one-sigma of ``ms/kt`` and ``mu/kt`` over their values, as calibrate
+        states them (where the speed criterion gave them, not ``fit``'s).
     """
     problems = []
     helps = _what_helps(speeds)
+    if relative_stds is not None:
+        weak = [f"{name} (+-{100 * std:.0f} %)" for name, std
+                in zip(("ms/kt", "mu/kt"), relative_stds, strict=True)
+                if not std <= MAX_BLIND_SIGMA]
+        if weak:
+            problems.append(
+                f"the drives do not identify {' and '.join(weak)}: one-sigma above "
+                f"{100 * MAX_BLIND_SIGMA:g} %; what would help: {helps}")
+    if airborne_share is not None and airborne_share > MAX_BLIND_AIRBORNE:
+        problems.append(
+            f"the wheel leaves the road in {100 * airborne_share:.2f} % of the samples "
+            f"(found from both accelerometers; at most {100 * MAX_BLIND_AIRBORNE:g} % for a "
+            f"blind calibration, whose spectra assume the tyre on the road); what would help: "
+            f"drives at a lower speed or on a smoother road, or a surveyed section "
+            f"(--profile), whose fit leaves the airborne spans out")
     if check_shape:
         problems += _shape_problems(fit, helps, "")
         if not problems and fit.ungated is not None:

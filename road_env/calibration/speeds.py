@@ -23,7 +23,8 @@ import scipy.optimize
 from road_env.calibration.blind import _DriveSpectrum
 from road_env.calibration.drives import MIN_BLIND_DURATION_S, CalibrationError, Drive, check_drives
 
-__all__ = ["MIN_SPEED_RATIO", "SpeedFit", "fit_tyre_ratios_across_speeds", "speed_diverse"]
+__all__ = ["MIN_SPEED_RATIO", "SpeedFit", "fit_tyre_ratios_across_speeds", "segment_excess",
+           "speed_diverse"]
 
 #: Fastest over slowest speed needed for the criterion.
 MIN_SPEED_RATIO = 1.3
@@ -117,3 +118,37 @@ def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
     return SpeedFit(a=a, b=b, a_std=a * math.sqrt(cov[0, 0]), b_std=b * math.sqrt(cov[1, 1]),
                     residual_db=10.0 / math.log(10.0) * float(np.sqrt(np.mean(fitted ** 2))),
                     speeds=tuple(float(d.speed) for d in drives))
+
+
+#: Disjoint segments per drive whose separate speed fits test the stated sigma.
+SCATTER_SEGMENTS = 3
+
+
+def segment_excess(drives: list[Drive] | tuple[Drive, ...], fit: SpeedFit,
+                   start: tuple[float, float], *, noise_std: float | None = None
+                   ) -> tuple[float, float] | None:
+    """RMS over disjoint segments of ``(segment ratio - fitted ratio) / segment sigma`` for
+    ``a`` and ``b``: the k-th of up to :data:`SCATTER_SEGMENTS` segments of every drive
+    (each at least :data:`MIN_BLIND_DURATION_S`) fitted together by the speed criterion.
+    About 1 or below where the curvature's sigma is right; well above it where the fit
+    follows features of the drives that are not the car's (the wheel in the air, a few
+    large bumps). None with fewer than two segments fitted."""
+    count = min(SCATTER_SEGMENTS, min(int(d.duration // MIN_BLIND_DURATION_S) for d in drives))
+    z = []
+    for k in range(count if count >= 2 else 0):
+        pieces = []
+        for drive in drives:
+            n = drive.n_samples
+            span = slice(k * n // count, (k + 1) * n // count)
+            pieces.append(Drive(drive.accelerations[:, span], drive.fs, drive.sensors,
+                                drive.speed, name=f"{drive.name} [{k + 1}/{count}]"))
+        try:
+            piece = fit_tyre_ratios_across_speeds(pieces, start, noise_std=noise_std)
+        except (CalibrationError, ValueError, np.linalg.LinAlgError):
+            continue  # a segment too smooth or degenerate: no estimate
+        if piece.a_std > 0 and piece.b_std > 0:
+            z.append(((piece.a - fit.a) / piece.a_std, (piece.b - fit.b) / piece.b_std))
+    if len(z) < 2:
+        return None
+    rms = np.sqrt(np.mean(np.square(z), axis=0))
+    return float(rms[0]), float(rms[1])
