@@ -116,3 +116,15 @@ def test_segment_excess_is_near_one_where_the_sigma_is_right(drives):
     assert segment_excess([d for d in drives], fit, START) == excess  # deterministic
     short = [Drive(d.accelerations[:, : round(15 * FS)], FS, "both", d.speed) for d in drives]
     assert segment_excess(short, fit, START) is None  # one 10 s segment per drive only
+
+
+def test_gates_leave_spans_out_and_must_match_the_drives(drives):
+    plain = fit_tyre_ratios_across_speeds(drives, START)
+    open_gates = [np.zeros(d.n_samples, dtype=bool) for d in drives]
+    assert fit_tyre_ratios_across_speeds(drives, START, gates=open_gates) == plain
+    held = [g.copy() for g in open_gates]
+    held[0][1000:1500] = True  # 2 s of the 8 m/s drive left out
+    moved = fit_tyre_ratios_across_speeds(drives, START, gates=held)
+    assert moved.a != plain.a and abs(moved.a / plain.a - 1) < 0.05
+    with pytest.raises(ValueError, match="2 gates for 3 drives"):
+        fit_tyre_ratios_across_speeds(drives, START, gates=open_gates[:2])

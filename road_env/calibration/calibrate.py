@@ -33,7 +33,7 @@ from road_env.calibration.blind import (
 )
 from road_env.calibration.drives import CalibrationError, Drive
 from road_env.calibration.identify import identify_car
-from road_env.calibration.liftoff import airborne_mask, airborne_share
+from road_env.calibration.liftoff import airborne_mask, airborne_share, spread_mask
 from road_env.calibration.noise_floor import BAND_HZ, noise_floor
 from road_env.calibration.reference import (
     RATIO_NAMES,
@@ -180,10 +180,20 @@ def _blind_tyre(drives: tuple[Drive, ...], start_ratios: tuple[float, float],
     speeds = [d.speed for d in drives if d.speed is not None]
     shape = blind_problems(spectrum, speeds, None)
     if shape and speed_diverse(drives):
-        fit = fit_tyre_ratios_across_speeds(drives, start_ratios, noise_std=noise_std)
+        # The spectra must agree where the tyre-force identity holds: the wheel's spans in
+        # the air are gated out (on the road set's 1 in test course: ms/kt 54-66 % off ->
+        # within 3 %). Road events are not: a real road's bumps are found as events too,
+        # and the speeds agree on them (gating them moved the surveyed road's ms/kt 1-3 %
+        # -> 5-9 % off).
+        gates = [spread_mask(airborne_mask(d.accelerations, car0.mu / car0.ms,
+                                           noise_std=accelerometer_noise_std(
+                                               d.channel("sprung_accel"), d.fs)), d.fs)
+                 for d in drives]
+        fit = fit_tyre_ratios_across_speeds(drives, start_ratios, noise_std=noise_std,
+                                            gates=gates)
         # The curvature's sigma trusts the bins; segments of the drives fitted alone
         # scatter by more where the fit follows what is not the car (as for the power law).
-        excess = segment_excess(drives, fit, start_ratios, noise_std=noise_std)
+        excess = segment_excess(drives, fit, start_ratios, noise_std=noise_std, gates=gates)
         if excess is not None:
             fit = replace(fit, a_std=fit.a_std * max(1.0, excess[0]),
                           b_std=fit.b_std * max(1.0, excess[1]))

@@ -55,9 +55,23 @@ class SpeedFit:
 
 def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
                                   start: tuple[float, float], *,
-                                  noise_std: float | None = None) -> SpeedFit:
+                                  noise_std: float | None = None,
+                                  gates: list[np.ndarray] | None = None) -> SpeedFit:
     """``ms/kt`` and ``mu/kt`` that make the recovered road's spatial spectrum agree across
     drives at different speeds.
+
+    Parameters
+    ----------
+    drives : sequence of Drive
+        Both accelerometers and the speed each, at speeds at least :data:`MIN_SPEED_RATIO`
+        apart, over the same stretch of road.
+    start : (float, float)
+        Starting ``(a, b)``, s^2.
+    noise_std : float, optional
+        Accelerometer noise, m/s^2 per sample; estimated per drive by default.
+    gates : list of numpy.ndarray, optional
+        Per drive, bool ``(n_samples,)``: samples left out (held over, as
+        :func:`road_env.calibration.events.gated` does), e.g. the wheel in the air.
 
     Raises
     ------
@@ -69,7 +83,10 @@ def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
     if not speed_diverse(drives):
         raise CalibrationError(f"the speed criterion needs drives at speeds at least "
                                f"{MIN_SPEED_RATIO:g} times apart")
-    parts = [_DriveSpectrum(drive, noise_std) for drive in drives]
+    if gates is not None and len(gates) != len(drives):
+        raise ValueError(f"{len(gates)} gates for {len(drives)} drives")
+    parts = [_DriveSpectrum(drive, noise_std, gate)
+             for drive, gate in zip(drives, gates or [None] * len(drives), strict=True)]
     tops = [min(part.band[1], TOP_HZ) for part in parts]
     low = min(part.band[0] / drive.speed for part, drive in zip(parts, drives, strict=True))
     high = max(top / drive.speed for top, drive in zip(tops, drives, strict=True))
@@ -125,25 +142,28 @@ SCATTER_SEGMENTS = 3
 
 
 def segment_excess(drives: list[Drive] | tuple[Drive, ...], fit: SpeedFit,
-                   start: tuple[float, float], *, noise_std: float | None = None
-                   ) -> tuple[float, float] | None:
+                   start: tuple[float, float], *, noise_std: float | None = None,
+                   gates: list[np.ndarray] | None = None) -> tuple[float, float] | None:
     """RMS over disjoint segments of ``(segment ratio - fitted ratio) / segment sigma`` for
     ``a`` and ``b``: the k-th of up to :data:`SCATTER_SEGMENTS` segments of every drive
     (each at least :data:`MIN_BLIND_DURATION_S`) fitted together by the speed criterion.
     About 1 or below where the curvature's sigma is right; well above it where the fit
     follows features of the drives that are not the car's (the wheel in the air, a few
-    large bumps). None with fewer than two segments fitted."""
+    large bumps). ``gates`` as for :func:`fit_tyre_ratios_across_speeds`. None with fewer
+    than two segments fitted."""
     count = min(SCATTER_SEGMENTS, min(int(d.duration // MIN_BLIND_DURATION_S) for d in drives))
     z = []
     for k in range(count if count >= 2 else 0):
-        pieces = []
-        for drive in drives:
+        pieces, piece_gates = [], []
+        for index, drive in enumerate(drives):
             n = drive.n_samples
             span = slice(k * n // count, (k + 1) * n // count)
             pieces.append(Drive(drive.accelerations[:, span], drive.fs, drive.sensors,
                                 drive.speed, name=f"{drive.name} [{k + 1}/{count}]"))
+            piece_gates.append(None if gates is None else gates[index][span])
         try:
-            piece = fit_tyre_ratios_across_speeds(pieces, start, noise_std=noise_std)
+            piece = fit_tyre_ratios_across_speeds(
+                pieces, start, noise_std=noise_std, gates=None if gates is None else piece_gates)
         except (CalibrationError, ValueError, np.linalg.LinAlgError):
             continue  # a segment too smooth or degenerate: no estimate
         if piece.a_std > 0 and piece.b_std > 0:
