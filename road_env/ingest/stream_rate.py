@@ -155,8 +155,12 @@ def adapt_rate(rate: str | float, source: TextIO, name: str, recoverer: Streamin
     if saving and plan.converts:
         raise ValueError("--save-state: a stream resampled to the gain file's rate cannot "
                          "be saved; run without --save-state")
+    if recoverer.airborne_column and (plan.converts or irregular):
+        raise ValueError("--airborne-column: not on a stream resampled or put on a uniform "
+                         "clock (--rate); run at the gain file's rate, or without the column")
     options = {"on_bad": recoverer.on_bad, "rate_tolerance": recoverer.rate_tolerance,
-               "max_accel": recoverer.max_accel, "max_gap_s": recoverer.max_gap_s}
+               "max_accel": recoverer.max_accel, "max_gap_s": recoverer.max_gap_s,
+               "bridge": recoverer.bridge, "airborne_column": recoverer.airborne_column}
     adapted: Any = StreamingRecoverer(plan.gain_file, **options)
     if plan.converts:
         adapted = ResamplingRecoverer(adapted, plan.up, plan.down)

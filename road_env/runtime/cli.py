@@ -57,7 +57,16 @@ input CSV: UTF-8 (a byte-order mark is allowed), a header line, then one sample 
     speed           m/s, only for gain files with an adaptive policy (ignored otherwise)
 output CSV: header "time,road", then one row per road sample: time (s) is the time of the
   road sample the row describes, road (m) its high-passed elevation; numbers in the
-  shortest form that reads back exactly; every row finite. In the default
+  shortest form that reads back exactly; every row finite. With --airborne-column the
+  header is "time,road,airborne" and each row ends in 1 where the wheel was airborne
+  (with a 4 ms margin), else 0.
+
+lift-off: with both accelerometers in the linear-phase mode (tyre-force files, observer
+  files of sensor set "both") the samples where the tyre leaves the road are found from
+  the accelerations (the tyre force estimate at minus the static load) and the recovered
+  road over them is bridged before the high-pass, with no added latency; the summary
+  gives their share. Nothing changes where no sample is airborne. With the body sensor
+  only (or the causal mode, or a Kalman file) there is no lift-off test. In the default
   linear-phase mode the row for time t is written once the input reaches
   t + latency (the gain file's filter.latency_samples / sample_rate_hz); at the end of
   the input the last rows are completed by holding the last recovered value. In causal
@@ -137,6 +146,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the input's sample rate: the gain file's (default; other "
                              "input is refused), auto (measured from the first lines) or HZ; "
                              "the file then runs at that rate (road_env.ingest.rate)")
+    parser.add_argument("--airborne-column", action="store_true",
+                        help="add a column airborne (0/1) to the output: needs both "
+                             "accelerometers and the linear-phase mode (with --resume the "
+                             "saved choice applies)")
     parser.add_argument("--quiet", action="store_true", help="no summary on stderr")
     return parser
 
@@ -152,12 +165,22 @@ def write_rows(stream: TextIO, rows: np.ndarray) -> None:
 MAX_BLOCK_ROWS = 1 << 22
 
 
+def _marked_text(rows: np.ndarray) -> str:
+    """``time,road,airborne`` lines: the numbers as :func:`write_rows` writes them, the
+    flag as 0 or 1."""
+    lines = rows_text(rows[:, :2]).splitlines()
+    flags = ("0", "1")
+    return "".join(f"{line},{flags[int(flag)]}\n"
+                   for line, flag in zip(lines, rows[:, 2].tolist(), strict=True))
+
+
 class _Output(Output):
-    """Where the rows go (:class:`road_env.cli_support.Output`): ``time,road`` lines."""
+    """Where the rows go (:class:`road_env.cli_support.Output`): ``time,road`` lines
+    (``time,road,airborne`` for rows of three columns)."""
 
     def write(self, rows: np.ndarray) -> None:
         if rows.shape[0]:
-            self.write_text(rows_text(rows))
+            self.write_text(_marked_text(rows) if rows.shape[1] == 3 else rows_text(rows))
 
 
 def _check_paths(args: argparse.Namespace) -> None:
@@ -197,10 +220,20 @@ def main(argv: list[str] | None = None) -> int:
         try:
             if args.resume:
                 recoverer = StreamingRecoverer.from_state(gain_file, args.resume)
+                if args.airborne_column and not recoverer.airborne_column:
+                    raise UsageError(f"--airborne-column: the state {args.resume} was saved "
+                                     "without it (the saved choice applies)")
             else:
-                recoverer = StreamingRecoverer(
-                    gain_file, on_bad=args.on_bad, rate_tolerance=args.rate_tolerance,
-                    max_accel=args.max_accel, max_gap_s=args.max_gap)
+                try:
+                    recoverer = StreamingRecoverer(
+                        gain_file, on_bad=args.on_bad, rate_tolerance=args.rate_tolerance,
+                        max_accel=args.max_accel, max_gap_s=args.max_gap,
+                        airborne_column=args.airborne_column)
+                except ValueError as error:
+                    if args.airborne_column and "airborne_column" in str(error):
+                        raise UsageError(f"--airborne-column: --gains {args.gains}: "
+                                         f"{error}") from None
+                    raise
         except OSError as error:
             raise UsageError(f"--resume {args.resume}: cannot read: {error.strerror}") from None
         output = _Output(args.output)
@@ -258,7 +291,8 @@ def _run(recoverer: StreamingRecoverer, source: TextIO, output: _Output,
     strict = recoverer.on_bad == "raise"
     output.open()
     if not args.resume:
-        output.write_header("time,road\n")
+        marked = getattr(recoverer, "airborne_column", False)
+        output.write_header("time,road,airborne\n" if marked else "time,road\n")
     line_number = 2
     for lines in read_blocks(source, args.block_rows):
         values, numbers, problems = parse_block(lines, columns, len(header), line_number,
@@ -282,9 +316,11 @@ def _run(recoverer: StreamingRecoverer, source: TextIO, output: _Output,
     else:
         output.write(recoverer.finish())
     if not args.quiet:
+        airborne = getattr(recoverer, "airborne_summary", lambda: None)()
         _say(f"road_env.runtime: {recoverer.n_samples} samples in, {recoverer.n_rows} rows "
              f"out, {recoverer.repair_summary()}, {recoverer.switches} gain switches, "
-             f"latency {recoverer.latency_s:g} s")
+             f"latency {recoverer.latency_s:g} s" + ("" if airborne is None else
+                                                     f"; {airborne}"))
     return 0
 
 

@@ -40,15 +40,17 @@ import numpy as np
 from road_env.features import window_features
 from road_env.gainfile import GainFile, atomic_write_text
 from road_env.linear_phase import linear_phase_taps
+from road_env.runtime.airborne import AirborneBridge, airborne_ratio
 from road_env.runtime.stages import Stage, build_stage, stage_from_state
 from road_env.runtime.stream_filters import StreamingFIR, StreamingSOS
 
 __all__ = ["STATE_FORMAT", "STATE_VERSION", "BadSampleError", "StreamingRecoverer"]
 
 STATE_FORMAT = "road-env-runtime-state"
-STATE_VERSION = 2
-#: State versions :meth:`StreamingRecoverer.from_state` reads (1: before the repair counts).
-STATE_VERSIONS = (1, 2)
+STATE_VERSION = 3
+#: State versions :meth:`StreamingRecoverer.from_state` reads (1: before the repair counts;
+#: 2: before the lift-off bridge).
+STATE_VERSIONS = (1, 2, 3)
 BAD_SAMPLE_MODES = ("raise", "hold")
 #: Default physical bound on |acceleration| (m/s^2): about 100 g, beyond any wheel or body.
 DEFAULT_MAX_ACCEL = 1000.0
@@ -97,8 +99,6 @@ def _fill_times(t_last: float, t_next: float, dt: float, count: int) -> np.ndarr
 #: for OpenBLAS to keep its matrix products on one thread (with 65536, it threads them and
 #: a busy machine runs four times slower), large enough to amortise the calls.
 _PIECE = 1 << 14
-_EMPTY = np.empty((0, 2))
-_EMPTY.setflags(write=False)
 
 
 class BadSampleError(ValueError):
@@ -166,6 +166,15 @@ class StreamingRecoverer:
     max_gap_s : float
         Longest gap hold mode fills, in seconds (default 10; at most ``MAX_FILL_SAMPLES``,
         2^20, samples).
+    bridge : bool
+        With both accelerometers in the linear-phase mode (tyre-force files, observer
+        files of sensor set ``"both"``): bridge the spans where the wheel is airborne
+        before the high-pass (default; :mod:`road_env.runtime.airborne`). False: only
+        find and count them. Nothing changes where no sample is airborne.
+    airborne_column : bool
+        Rows get a third column, 1.0 where the sample is in an airborne span (with its
+        margin) and 0.0 elsewhere. Needs the lift-off test (:attr:`detects_airborne`):
+        a ValueError otherwise. Default False: rows ``(time, road)`` as before.
 
     Notes
     -----
@@ -176,7 +185,8 @@ class StreamingRecoverer:
 
     def __init__(self, gain_file: GainFile, *, on_bad: str = "raise",
                  rate_tolerance: float = 0.01, max_accel: float = DEFAULT_MAX_ACCEL,
-                 max_gap_s: float = DEFAULT_MAX_GAP_S) -> None:
+                 max_gap_s: float = DEFAULT_MAX_GAP_S, bridge: bool = True,
+                 airborne_column: bool = False) -> None:
         if on_bad not in BAD_SAMPLE_MODES:
             raise ValueError(f"on_bad must be one of {list(BAD_SAMPLE_MODES)}, got {on_bad!r}")
         if not (isinstance(rate_tolerance, (int, float)) and math.isfinite(rate_tolerance)
@@ -210,6 +220,18 @@ class StreamingRecoverer:
                 linear_phase_taps(gain_file.highpass, self.fs, self._filter_latency))
         else:
             self._filter = StreamingSOS(gain_file.highpass.sos(self.fs))
+        ratio = airborne_ratio(gain_file) if self._stage.latency_samples == 0 else None
+        self._bridge = (None if ratio is None else
+                        AirborneBridge(ratio, self.fs, self._filter_latency, bridge=bridge))
+        if airborne_column and self._bridge is None:
+            raise ValueError("airborne_column needs the lift-off test: both accelerometers "
+                             "(a tyre-force file, or an observer file of sensor set 'both') "
+                             "and the linear-phase mode; this gain file has sensors "
+                             f"{gain_file.sensors!r}, method {gain_file.method!r}, mode "
+                             f"{gain_file.filter.mode!r}")
+        self.bridge = bool(bridge)
+        self.airborne_column = bool(airborne_column)
+        self._width = 3 if self.airborne_column else 2
         latency = self.latency_samples
         self._times = np.zeros(2 * latency)  # ring of the last `latency` input times
         self._time_pos = 0
@@ -239,6 +261,36 @@ class StreamingRecoverer:
     def latency_s(self) -> float:
         """Latency of the output in seconds (``latency_samples / sample_rate_hz``)."""
         return self.latency_samples / self.fs
+
+    @property
+    def detects_airborne(self) -> bool:
+        """Whether the stream runs the lift-off test (both accelerometers, linear-phase)."""
+        return self._bridge is not None
+
+    @property
+    def airborne_samples(self) -> int | None:
+        """Samples found airborne so far (None without the lift-off test)."""
+        return None if self._bridge is None else self._bridge.airborne_samples
+
+    @property
+    def airborne_share(self) -> float | None:
+        """Share of the samples found airborne (None without the lift-off test)."""
+        if self._bridge is None:
+            return None
+        return self._bridge.airborne_samples / self.n_samples if self.n_samples else 0.0
+
+    def airborne_summary(self) -> str | None:
+        """The lift-off counts in words, or None without the lift-off test."""
+        return None if self._bridge is None else self._bridge.summary(self.n_samples)
+
+    def _empty(self) -> np.ndarray:
+        return np.empty((0, self._width))
+
+    def _marked(self, first: int, rows: np.ndarray) -> np.ndarray:
+        """``rows`` (rows ``first`` on), with the airborne column if asked for."""
+        if not self.airborne_column:
+            return rows
+        return np.column_stack([rows, self._bridge.column(first, rows.shape[0])])
 
     @property
     def gains(self) -> np.ndarray:
@@ -314,7 +366,7 @@ class StreamingRecoverer:
             if rows is not None:
                 return rows
         if n == 0:
-            return _EMPTY.copy()
+            return self._empty()
         bad = self._first_bad(accel, times, speed, self._t_last)
         if bad is None:
             self._clock_run = 0
@@ -341,19 +393,23 @@ class StreamingRecoverer:
         the last recovered road value. The recoverer accepts no more samples afterwards.
         """
         if self.closed:
-            return _EMPTY.copy()
+            return self._empty()
         self.closed = True
         latency = self.latency_samples
         if latency == 0 or self.n_samples == 0:
-            return _EMPTY.copy()
+            return self._empty()
         held = self._stage.flush(self._last_good)  # what the stage's lag still holds
         last = float(held[-1]) if held.size else self._road_last
+        if self._bridge is not None:
+            last = self._bridge.finish(self._filter, last)
         filtered = self._filter.block(np.concatenate(
             [held, np.full(self._filter_latency, last)]))
         count = min(latency, self.n_samples)
         times = self._ordered_times()[latency - count:]
+        first = self.n_rows
         self.n_rows += count
-        return _checked(np.column_stack([times, filtered[latency - count:]]))
+        return _checked(self._marked(first, np.column_stack([times,
+                                                             filtered[latency - count:]])))
 
     def repair_summary(self) -> str:
         """The repairs in words, e.g. ``"3 repaired (2 held values, 1 dropped duplicate)"``."""
@@ -542,7 +598,7 @@ class StreamingRecoverer:
         """Block path for good samples."""
         n = accel.shape[0]
         if n == 0:
-            return _EMPTY.copy()
+            return self._empty()
         road = np.empty(n)
         i = 0
         while i < n:
@@ -566,17 +622,20 @@ class StreamingRecoverer:
         self._last_good = accel[-1].tolist()
         if speed is not None:
             self._last_speed = float(speed[-1])
-        filtered = self._filter.block(road)
+        if self._bridge is None:
+            filtered = self._filter.block(road)
+        else:
+            filtered = self._bridge.block(road, accel, self._filter)
         return _checked(self._rows(times, filtered))
 
     def _rows(self, times: np.ndarray, filtered: np.ndarray) -> np.ndarray:
         """Pair filter outputs with the times of the road samples they describe."""
         n, latency = times.size, self.latency_samples
-        start_index = self.n_samples
+        start_index, first = self.n_samples, self.n_rows
         self.n_samples += n
         if latency == 0:
             self.n_rows += n
-            return _pair(times, filtered)
+            return self._marked(first, _pair(times, filtered))
         all_times = np.concatenate([self._ordered_times(), times])
         tail = all_times[-latency:]
         self._times[:latency] = tail
@@ -584,9 +643,9 @@ class StreamingRecoverer:
         self._time_pos = 0
         skip = max(0, latency - start_index)  # outputs for times before the stream's start
         if skip >= n:
-            return _EMPTY.copy()
+            return self._empty()
         self.n_rows += n - skip
-        return _pair(all_times[skip:n], filtered[skip:])
+        return self._marked(first, _pair(all_times[skip:n], filtered[skip:]))
 
     def _ordered_times(self) -> np.ndarray:
         latency = self.latency_samples
@@ -621,13 +680,16 @@ class StreamingRecoverer:
         self._road_last = road
         self._t_last = t
         self._last_good = values
-        filtered = self._filter.step(road)
+        if self._bridge is None:
+            filtered = self._filter.step(road)
+        else:
+            filtered = self._bridge.step(road, values, self._filter)
         if not math.isfinite(filtered):
             raise FloatingPointError(_OVERFLOW)
         index = self.n_samples
         self.n_samples += 1
         latency = self.latency_samples
-        if latency == 0:
+        if latency == 0:  # (the lift-off test needs the linear-phase mode's latency)
             self.n_rows += 1
             return np.array([[t, filtered]])
         pos = self._time_pos
@@ -637,8 +699,11 @@ class StreamingRecoverer:
         pos += 1
         self._time_pos = 0 if pos == latency else pos
         if index < latency:
-            return _EMPTY.copy()
+            return self._empty()
+        row = self.n_rows
         self.n_rows += 1
+        if self.airborne_column:
+            return np.array([[row_time, filtered, self._bridge.mark(row)]])
         return np.array([[row_time, filtered]])
 
     # -- adaptive gains ------------------------------------------------------------------
@@ -678,7 +743,11 @@ class StreamingRecoverer:
         (internal FOH state ``xi``), ``filter_history`` (FIR: the last ``2 * latency``
         recovered-road samples, oldest first; causal: the sections' state), ``times`` (the
         last ``latency`` input times), ``window_fill``, ``window_accel``,
-        ``window_speed``. :meth:`from_state` checks every one (:mod:`road_env.runtime.state`).
+        ``window_speed``, and ``airborne`` (null without the lift-off test; else the
+        bridge's state: ``bridge``, ``column``, the open span's ``open_start``,
+        ``last_air`` and ``left`` edge value, the closed spans rows still need
+        ``spans_held``, and the counts). :meth:`from_state` checks every one
+        (:mod:`road_env.runtime.state`).
         """
         return {
             "format": STATE_FORMAT,
@@ -708,6 +777,8 @@ class StreamingRecoverer:
             "window_fill": self._fill,
             "window_accel": (self._window_accel.tolist() if self.policy is not None else []),
             "window_speed": (self._window_speed.tolist() if self.policy is not None else []),
+            "airborne": (None if self._bridge is None else
+                         {**self._bridge.state_dict(), "column": self.airborne_column}),
         }
 
     def save_state(self, path: str | os.PathLike) -> None:
@@ -740,8 +811,13 @@ class StreamingRecoverer:
     def _restore(cls, gain_file: GainFile, state: dict) -> StreamingRecoverer:
         """A recoverer from a state that :func:`~road_env.runtime.state.validate_state`
         cleaned (every field present, typed, in range)."""
+        airborne = state["airborne"]
         self = cls(gain_file, on_bad=state["on_bad"], rate_tolerance=state["rate_tolerance"],
-                   max_accel=state["max_accel"], max_gap_s=state["max_gap_s"])
+                   max_accel=state["max_accel"], max_gap_s=state["max_gap_s"],
+                   bridge=True if airborne is None else airborne["bridge"],
+                   airborne_column=airborne is not None and airborne["column"])
+        if airborne is not None:
+            self._bridge.load_state(airborne, state["n_samples"])
         for name in ("n_samples", "n_rows", "repaired", "switches", "rejected_switches"):
             setattr(self, name, state[name])
         self.repairs = dict(state["repairs"])

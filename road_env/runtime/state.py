@@ -114,6 +114,59 @@ def _state_bound(ctx: _Context) -> tuple[float, float]:
     return -STATE_BOUND, STATE_BOUND
 
 
+_AIRBORNE_COUNTS = ("airborne_samples", "span_samples", "unbridged_samples", "spans")
+_AIRBORNE_FIELDS = ("bridge", "column", "open_start", "last_air", "left", "spans_held",
+                    *_AIRBORNE_COUNTS)
+#: Most closed spans a state holds: those whose rows are not yet written, within the
+#: latency; each is at least one sample long and one apart.
+_MAX_SPANS_HELD = 1 << 20
+
+
+def _airborne(value: Any, where: str, ctx: _Context) -> dict | None:
+    """The lift-off bridge's state: null exactly when the gain file has no lift-off
+    test; else each field typed and in range (the indices against ``n_samples`` in
+    :func:`_check_consistency`)."""
+    if ctx.template.detects_airborne != (value is not None):
+        raise ValueError(f"{where}: must be " + ("an object (the gain file runs the lift-off "
+                                                 "test)" if ctx.template.detects_airborne
+                                                 else "null (no lift-off test: not both "
+                                                 "accelerometers in the linear-phase mode)"))
+    if value is None:
+        return None
+    _fields.mapping(value, where, _AIRBORNE_FIELDS)
+    clean: dict[str, Any] = {name: _fields.boolean(value[name], f"{where}.{name}")
+                             for name in ("bridge", "column")}
+    clean["open_start"] = (None if value["open_start"] is None else
+                           _fields.integer(value["open_start"], f"{where}.open_start",
+                                           minimum=0, maximum=MAX_SAMPLES))
+    clean["last_air"] = _fields.integer(value["last_air"], f"{where}.last_air", minimum=-1,
+                                        maximum=MAX_SAMPLES)
+    clean["left"] = (None if value["left"] is None else
+                     _fields.number(value["left"], f"{where}.left", minimum=-STATE_BOUND,
+                                    maximum=STATE_BOUND))
+    for name in _AIRBORNE_COUNTS:
+        clean[name] = _fields.integer(value[name], f"{where}.{name}", minimum=0,
+                                      maximum=MAX_SAMPLES)
+    spans = value["spans_held"]
+    if not isinstance(spans, list) or len(spans) > _MAX_SPANS_HELD:
+        raise ValueError(f"{where}.spans_held: must be a list of at most "
+                         f"{_MAX_SPANS_HELD} [start, end] pairs")
+    clean["spans_held"] = []
+    previous = -1
+    for k, span in enumerate(spans):
+        at = f"{where}.spans_held[{k}]"
+        if not isinstance(span, list) or len(span) != 2:
+            raise ValueError(f"{at}: must be a [start, end] pair, got {span!r}")
+        start = _fields.integer(span[0], f"{at}[0]", minimum=0, maximum=MAX_SAMPLES)
+        end = _fields.integer(span[1], f"{at}[1]", minimum=0, maximum=MAX_SAMPLES)
+        if not previous < start <= end:
+            raise ValueError(f"{at}: spans must be in order and not overlap "
+                             f"(start {start}, end {end}, after {previous})")
+        previous = end
+        clean["spans_held"].append([start, end])
+    return clean
+
+
 #: One entry per field: its checker, and its value in version-1 files that lack it.
 STATE_FIELDS: dict[str, tuple[Checker, Any]] = {
     "format": (lambda v, w, c: _fields.string(v, w, (STATE_FORMAT,)), None),
@@ -143,8 +196,10 @@ STATE_FIELDS: dict[str, tuple[Checker, Any]] = {
     "window_fill": (_integer(), None),
     "window_accel": (_array("window_accel", lambda c: (-c.max_accel, c.max_accel)), None),
     "window_speed": (_array("window_speed", lambda c: (0.0, MAX_SPEED)), None),
+    "airborne": (_airborne, "fresh"),
 }
-_VERSION_2_FIELDS = ("max_accel", "max_gap_s", "repairs", "clock_run")
+#: The version each field first appeared in (1 where not listed).
+_SINCE = {"max_accel": 2, "max_gap_s": 2, "repairs": 2, "clock_run": 2, "airborne": 3}
 
 
 def _version(value: Any, where: str) -> int:
@@ -169,8 +224,9 @@ def validate_state(state: Any, gain_file: GainFile) -> dict:
                          f"{' or '.join(map(str, STATE_VERSIONS))} (format "
                          f"{state.get('format')!r}, version {state.get('version')!r})")
     version = _version(state["version"], "version")
-    required = [name for name in STATE_FIELDS if version > 1 or name not in _VERSION_2_FIELDS]
-    _fields.mapping(state, "state", required, optional=_VERSION_2_FIELDS)
+    required = [name for name in STATE_FIELDS if _SINCE.get(name, 1) <= version]
+    _fields.mapping(state, "state", required,
+                    optional=[name for name in STATE_FIELDS if name not in required])
     if _sha256(state["gain_file_sha256"], "gain_file_sha256", None) != gain_file.fingerprint():
         raise ValueError("gain_file_sha256: the state was saved with another gain file")
     ctx = _Context(gain_file)
@@ -184,6 +240,9 @@ def validate_state(state: Any, gain_file: GainFile) -> dict:
         clean[name] = checker(state[name], name, ctx)
     if clean["repairs"] == "from repaired":  # version 1: the total only
         clean["repairs"] = dict.fromkeys(REPAIR_KINDS, 0) | {"held_values": clean["repaired"]}
+    if clean["airborne"] == "fresh":  # versions 1 and 2: no span was being tracked
+        fresh = ctx.template.state_dict()["airborne"]
+        clean["airborne"] = None if fresh is None else {**fresh, "column": False}
     _check_consistency(clean, ctx)
     return clean
 
@@ -211,6 +270,7 @@ def _check_consistency(state: dict, ctx: _Context) -> None:
                                and np.all(steps <= template._dt_high)):
             raise ValueError(f"times: must advance by one sample interval ({template.dt:g} s) "
                              f"from one entry to the next")
+    _check_airborne(state["airborne"], n, template)
     window = template.window_samples
     if template.policy is None:
         if state["window_fill"] != 0 or state["switches"] or state["rejected_switches"]:
@@ -230,6 +290,35 @@ def _check_consistency(state: dict, ctx: _Context) -> None:
         if state["switches"] + state["rejected_switches"] > n // window:
             raise ValueError(f"switches, rejected_switches: more than the {n // window} "
                              f"windows of {n} samples")
+
+
+def _check_airborne(airborne: dict | None, n: int, template: StreamingRecoverer) -> None:
+    """The bridge's indices against the stream's ``n`` samples."""
+    if airborne is None:
+        return
+    where = "airborne"
+    if airborne["column"] and not template.detects_airborne:  # pragma: no cover - by _airborne
+        raise ValueError(f"{where}.column: no lift-off test")
+    open_start, last_air = airborne["open_start"], airborne["last_air"]
+    if last_air >= n:
+        raise ValueError(f"{where}.last_air: {last_air} is not a sample of the {n} seen")
+    if open_start is not None:
+        gap = 2 * template._bridge.margin + 2
+        if not (open_start <= last_air and last_air - open_start <= MAX_SAMPLES
+                and n < last_air + gap):
+            raise ValueError(f"{where}.open_start: an open span must start at or before its "
+                             f"last airborne sample ({open_start} > {last_air}) and end within "
+                             f"{gap} samples of the stream's {n} (else it has closed)")
+    elif airborne["left"] is not None:
+        raise ValueError(f"{where}.left: must be null without an open span")
+    spans = airborne["spans_held"]
+    if spans and spans[-1][1] >= n:
+        raise ValueError(f"{where}.spans_held: the last span ends at {spans[-1][1]}, beyond "
+                         f"the {n} samples seen")
+    if spans and open_start is not None and spans[-1][1] >= open_start:
+        raise ValueError(f"{where}.spans_held: overlaps the open span at {open_start}")
+    if airborne["airborne_samples"] > n or airborne["span_samples"] > n:
+        raise ValueError(f"{where}: more airborne samples than the {n} seen")
 
 
 def load_state_file(path: str | os.PathLike, gain_file: GainFile) -> Any:
