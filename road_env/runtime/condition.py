@@ -67,6 +67,7 @@ from road_env.ingest.prepare import PreparedLog, prepare_log
 from road_env.ingest.rate import plan_rate
 from road_env.ingest.tables import LogError
 from road_env.iri import MAX_SPACING
+from road_env.runtime.airborne import airborne_ratio
 from road_env.runtime.recoverer import BadSampleError, StreamingRecoverer
 
 __all__ = ["MAP_FILES", "SEGMENT_COLUMNS", "ConditionMap", "add_condition_arguments",
@@ -100,13 +101,16 @@ class ConditionMap:
 
 
 def recover(prepared: PreparedLog, gain_file: GainFile) -> np.ndarray:
-    """The runtime's rows ``(time, road)`` for a prepared log, in blocks."""
+    """The runtime's rows for a prepared log, in blocks: ``(time, road)``, and its
+    ``airborne`` column (0/1) where the gain file runs the lift-off test (both
+    accelerometers, linear-phase: :mod:`road_env.runtime.airborne`)."""
     missing = [c for c in gain_file.sensor_columns if c not in prepared.sensors]
     if missing:
         raise UsageError(f"the gain file needs {', '.join(missing)}; the log has "
                          f"{', '.join(prepared.sensors)}")
     columns = [prepared.sensors.index(c) for c in gain_file.sensor_columns]
-    recoverer = StreamingRecoverer(gain_file)
+    recoverer = StreamingRecoverer(gain_file,
+                                   airborne_column=airborne_ratio(gain_file) is not None)
     speed = prepared.speed if gain_file.policy is not None else None
     rows = []
     try:
@@ -154,7 +158,9 @@ def condition_map(args: argparse.Namespace, gain_file: GainFile) -> ConditionMap
         lat = np.interp(times, prepared.times, prepared.lat)
         lon = np.interp(times, prepared.times, prepared.lon)
     airborne = None
-    if prepared.sensors == ("sprung_accel", "unsprung_accel"):
+    if rows.shape[1] == 3:  # the runtime's own lift-off test, spans as it bridged them
+        airborne = rows[:, 2] > 0
+    elif prepared.sensors == ("sprung_accel", "unsprung_accel"):
         mask = airborne_mask(prepared.accel, gain_file.car).astype(float)
         airborne = np.interp(times, prepared.times, mask) > 0
     try:
