@@ -24,9 +24,14 @@ zero-phase band-pass of both roads after the high-pass, 3 s at each end left out
 * ``floor``: what the accelerometer noise alone leaves
   (``road_env.calibration.noise_floor``, true ratios).
 
+``--weights W ...`` adds one column per chord weight of the bridge
+(``road_env.runtime.airborne.bridge_fill``, offline on the runtime's spans: the stream
+equals it but for the far taps of rows written while a span was open): ``all`` with that
+weight, the rest of the bridge being the fall to the landing level.
+
 Run:  ROAD_ENV_PROFILES=DIR python benchmarks/eval_liftoff.py [--speeds 3 5]
           [--calibration-speed 5] [--cars production compact van] [--profiles FILES]
-          [--duration 60]
+          [--duration 60] [--weights 0 0.25 0.5 0.75 1]
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from road_env.gainfile import GainFile
 from road_env.linear_phase import linear_phase_filter
 from road_env.road_library import TEST_CARS, drive_profile, profile_paths
 from road_env.runtime import StreamingRecoverer
+from road_env.runtime.airborne import bridge_fill
 from road_env.tyre_force import TyreForceRecovery
 from road_env.vehicle import THESIS_CAR
 
@@ -93,6 +99,21 @@ def road_known(recovery: TyreForceRecovery, gain_file: GainFile, measured: np.nd
     return split_scores(filtered, road, spans)["all"]
 
 
+def bridged_offline(gain_file: GainFile, measured: np.ndarray, spans: np.ndarray,
+                    weight: float) -> np.ndarray:
+    """The recovery bridged over ``spans`` with chord weight ``weight``, high-passed."""
+    raw = gain_file.tyre_force.recover(measured, FS)
+    out = raw.copy()
+    edges = np.diff(np.concatenate([[0], spans.astype(np.int8), [0]]))
+    for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1),
+                           strict=True):
+        left = float(raw[start - 1]) if start else None
+        right = float(raw[stop]) if stop < raw.size else None
+        u = np.arange(1, stop - start + 1) / (stop - start + 1)
+        out[start:stop] = bridge_fill(raw[start:stop], u, left, right, weight)
+    return linear_phase_filter(out, gain_file.highpass, FS, gain_file.filter.latency_samples)
+
+
 def run(gain_file: GainFile, measured: np.ndarray, bridge: bool) -> np.ndarray:
     recoverer = StreamingRecoverer(gain_file, bridge=bridge, airborne_column=True)
     t = np.arange(measured.shape[-1]) / FS
@@ -108,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profiles", nargs="*", type=Path, default=None)
     parser.add_argument("--duration", type=float, default=60.0, help="s per drive, at most")
     parser.add_argument("--seed", type=int, default=18)
+    parser.add_argument("--weights", type=float, nargs="*", default=[],
+                        help="chord weights of the bridge to compare (offline)")
     args = parser.parse_args(argv)
     paths = profile_paths() if args.profiles is None else args.profiles
     courses = {}
@@ -125,8 +148,9 @@ def main(argv: list[str] | None = None) -> int:
           f" m/s, up to {args.duration:g} s at {FS:g} Hz; relative RMS error 1-20 Hz\n")
     print("| course | car | m/s | airborne % (true, found) | all: no bridge | all: bridge | "
           "outside: no bridge | outside: bridge | inside: no bridge | inside: bridge | "
-          "outside own: no bridge | outside own: bridge | road known | floor |")
-    print("| --- " * 14 + "|")
+          "outside own: no bridge | outside own: bridge | road known | floor |"
+          + "".join(f" chord {w:g} |" for w in args.weights))
+    print("| --- " * (14 + len(args.weights)) + "|")
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     for course, profile in courses.items():
@@ -163,9 +187,14 @@ def main(argv: list[str] | None = None) -> int:
                 floor = noise_floor(true, drive.measured, FS, car.noise_std)
                 cells = [f"{s0[k]:.3f} | {s1[k]:.3f}" for k in ("all", "outside", "inside",
                                                                   "own")]
+                cells += [f"{split_scores(bridged_offline(gain_file, drive.measured, spans, w), drive.road, spans)['all']:.3f}"  # noqa: E501
+                          for w in args.weights]
+                weights = cells[4:]
+                cells = cells[:4]
                 print(f"| {course} | {car_name}{'' if how == 'reference' else ' (true)'} | "
                       f"{speed:g} | {100 * truth.mean():.2f}, {100 * spans.mean():.2f} | "
-                      f"{' | '.join(cells)} | {known:.3f} | {floor:.3f} |", flush=True)
+                      f"{' | '.join(cells)} | {known:.3f} | {floor:.3f} |"
+                      + "".join(f" {w} |" for w in weights), flush=True)
             print(f"  {course} x {car_name} done, {time.perf_counter() - t0:.0f} s",
                   file=sys.stderr, flush=True)
     return 0

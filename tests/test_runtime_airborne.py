@@ -219,7 +219,8 @@ def test_nothing_airborne_changes_nothing():
     np.testing.assert_array_equal(rows, plain)
     expected = linear_phase_filter(RECOVERY.recover(accel.T, FS), GAINS.highpass, FS, M)
     np.testing.assert_allclose(rows[:, 1], expected, rtol=0, atol=1e-13)
-    assert recoverer.airborne_summary().startswith("airborne 0.00 % of the samples (0;")
+    assert recoverer.airborne_summary() == ("airborne 0.00 % of the samples (0 in 0 spans, "
+                                            "bridged)")
 
 
 @pytest.mark.parametrize("gain_file", [

@@ -22,9 +22,9 @@ the history still holds.
 
 The bridge (measured on the rough test courses, ``docs/guide/tyre-force.md``): the road
 under a flying wheel lies below the tyre (the raw estimate is an upper bound) and meets
-it again at landing. The bridge is the mean of two guesses that respect that bound: the
-straight chord from take-off to landing, and the road falling at once to the landing
-level; each capped by the raw estimate.
+it again at landing. The bridge is the mean (:data:`CHORD_WEIGHT`) of two guesses that
+respect that bound: the straight chord from take-off to landing, and the road falling at
+once to the landing level; each capped by the raw estimate.
 
 Every decision depends on the samples only, never on how the stream is cut into chunks:
 :meth:`AirborneBridge.block` cuts its block at the samples where a span closes, and
@@ -41,7 +41,7 @@ import numpy as np
 from road_env.calibration.liftoff import LOAD_MARGIN
 from road_env.plants.base import GRAVITY
 
-__all__ = ["BRIDGE_MARGIN_S", "AirborneBridge", "airborne_ratio", "bridge_fill"]
+__all__ = ["BRIDGE_MARGIN_S", "CHORD_WEIGHT", "AirborneBridge", "airborne_ratio", "bridge_fill"]
 
 #: Seconds either side of the airborne samples that a span covers (and its bridge
 #: replaces): none. Unlike a fit's band-pass, the tyre-force identity needs no margin: a
@@ -49,6 +49,10 @@ __all__ = ["BRIDGE_MARGIN_S", "AirborneBridge", "airborne_ratio", "bridge_fill"]
 #: (measured on the 1 in course at 5 m/s, production car: 0.079 with none, 0.084 with
 #: 4 ms, 0.097 with 10 ms).
 BRIDGE_MARGIN_S = 0.0
+#: Weight of the chord in the bridge (the rest: the fall to the landing level). Measured
+#: (``benchmarks/eval_liftoff.py --weights``): the 1 in course favours 0.25-0.5, the
+#: rougher 1.5 and 2 in courses 0.75-1; 0.5 is within 0.04 of the best on the 1 in course.
+CHORD_WEIGHT = 0.5
 
 
 def airborne_ratio(gain_file: Any) -> float | None:
@@ -67,8 +71,8 @@ def airborne_ratio(gain_file: Any) -> float | None:
     return None
 
 
-def bridge_fill(raw: np.ndarray, u: np.ndarray, left: float | None, right: float | None
-                ) -> np.ndarray:
+def bridge_fill(raw: np.ndarray, u: np.ndarray, left: float | None, right: float | None,
+                weight: float = CHORD_WEIGHT) -> np.ndarray:
     """The bridged road over a span.
 
     Parameters
@@ -81,6 +85,8 @@ def bridge_fill(raw: np.ndarray, u: np.ndarray, left: float | None, right: float
     left, right : float or None
         The road at the clean samples before and after the span (None: not known, at the
         stream's start or end).
+    weight : float
+        Weight of the chord (:data:`CHORD_WEIGHT`).
     """
     if left is None and right is None:
         return raw.copy()
@@ -90,7 +96,7 @@ def bridge_fill(raw: np.ndarray, u: np.ndarray, left: float | None, right: float
         left = right
     chord = np.minimum(left + (right - left) * u, raw)
     landing = np.minimum(raw, right)
-    return 0.5 * (chord + landing)
+    return weight * chord + (1.0 - weight) * landing
 
 
 class AirborneBridge:
@@ -323,13 +329,16 @@ class AirborneBridge:
         self.index = n_samples
 
     def summary(self, n_samples: int) -> str:
-        """The share in words, for the runtime's summary."""
+        """The share in words, for the runtime's summary, e.g. ``"airborne 1.22 % of the
+        samples (366 in 41 spans, bridged)"``."""
         share = 100.0 * self.airborne_samples / n_samples if n_samples else 0.0
-        text = (f"airborne {share:.2f} % of the samples ({self.airborne_samples}; "
-                f"{self.spans} spans, {self.span_samples} samples with the margin "
-                f"{'bridged' if self.bridge else 'marked, not bridged'}")
+        spans = f"{self.spans} span" + ("" if self.spans == 1 else "s")
+        text = f"airborne {share:.2f} % of the samples ({self.airborne_samples} in {spans}"
+        if self.margin:
+            text += f"; {self.span_samples} samples with the {self.margin}-sample margin"
+        text += ", bridged" if self.bridge else ", marked, not bridged"
         if self.unbridged_samples:
-            text += (f", {self.unbridged_samples} of them in spans longer than the "
-                     f"{self.latency}-sample lookahead: written before the span "
-                     "ended, not bridged")
+            text += (f"; {self.unbridged_samples} of them in spans longer than the "
+                     f"{self.latency}-sample lookahead, written before the span ended: not "
+                     "bridged")
         return text + ")"
