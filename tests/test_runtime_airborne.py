@@ -270,3 +270,26 @@ def test_cli_writes_the_column_and_the_share(tmp_path, capsys, flying):
     assert main(["--gains", str(body), "--input", str(source), "--output", str(plain),
                  "--airborne-column"]) == 2
     assert "--airborne-column" in capsys.readouterr().err
+
+
+def test_condition_flags_segments_from_the_runtimes_column(tmp_path, capsys, flying):
+    import csv
+
+    from road_env.runtime.condition import main as condition
+
+    accel, times, _, truth = flying
+    gains, log = tmp_path / "g.json", tmp_path / "log.csv"
+    write_gain_file(gains, GAINS)
+    log.write_text("time,sprung_accel,unsprung_accel\n" + "".join(
+        f"{t!r},{s!r},{u!r}\n" for t, (s, u) in zip(times.tolist(), accel.tolist(),
+                                                    strict=True)))
+    assert condition(["--gains", str(gains), "--input", str(log), "--out",
+                      str(tmp_path / "out"), "--speed", "8", "--segment", "10",
+                      "--no-figure"]) == 0
+    err = capsys.readouterr().err
+    share = float(err.split("with the wheel airborne (")[1].split(" %")[0])
+    assert abs(share - 100 * truth.mean()) < 0.1 * 100 * truth.mean()
+    with (tmp_path / "out" / "segments.csv").open() as stream:
+        flags = [row["airborne"] == "true" for row in csv.DictReader(stream)]
+    segment = (np.arange(truth.size) / FS * 8.0 // 10.0).astype(int)
+    assert flags == [bool(truth[segment == k].any()) for k in range(len(flags))]

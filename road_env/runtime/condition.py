@@ -184,7 +184,9 @@ def condition_map(args: argparse.Namespace, gain_file: GainFile) -> ConditionMap
     summary.append(f"{len(table)} segments of {args.segment:g} m over {x[-1]:.0f} m, "
                    f"{sum(s.low_speed for s in table)} below {args.min_speed:g} m/s"
                    + ("" if airborne is None else
-                      f", {sum(bool(s.airborne) for s in table)} with the wheel airborne"))
+                      f", {sum(bool(s.airborne) for s in table)} with the wheel airborne")
+                   + ("" if rows.shape[1] < 3 else
+                      f" ({100 * float(np.mean(airborne)):.2f} % of the samples)"))
     return ConditionMap(table, x, profile, rows, speed, summary, prepared.where)
 
 
