@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 import scipy.signal
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import road_env
 from road_env.gainfile import GainFile, write_gain_file
@@ -140,6 +142,19 @@ def test_output_does_not_depend_on_chunking(flying):
         assert chunked.shape == whole.shape == (len(times), 3)
         np.testing.assert_array_equal(chunked[:, [0, 2]], whole[:, [0, 2]])
         np.testing.assert_allclose(chunked[:, 1], whole[:, 1], rtol=0, atol=1e-13)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.lists(st.integers(1, 700), min_size=1, max_size=12))
+def test_any_chunking_gives_the_same_rows(flying, sizes):
+    accel, times, _, _ = flying
+    whole = FLYING_WHOLE.setdefault("rows", run(GAINS, accel, times, airborne_column=True)[0])
+    chunked, _ = run(GAINS, accel, times, sizes, airborne_column=True)
+    np.testing.assert_array_equal(chunked[:, [0, 2]], whole[:, [0, 2]])
+    np.testing.assert_allclose(chunked[:, 1], whole[:, 1], rtol=0, atol=1e-13)
+
+
+FLYING_WHOLE: dict = {}
 
 
 @pytest.mark.parametrize("one_by_one", [False, True])
