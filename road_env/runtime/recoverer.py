@@ -14,17 +14,23 @@ Pipeline per sample ``k`` (time ``t[k]``, accelerations ``r[k]``, speed ``v[k]``
    smoother, exactly as :meth:`road_env.FixedLagSmoother.smooth` delayed by its lag
    (:mod:`road_env.runtime.kalman_stage`; the lag is part of ``latency_samples``, and the
    high-pass below waits only the rest);
-3. the high-pass of the file's ``filter.mode``: ``"linear-phase"`` (the zero-phase
+3. with both accelerometers in the linear-phase mode (tyre-force files, observer files
+   of sensor set ``"both"``): the samples where the wheel is airborne found, and the raw
+   road over each run of them bridged in the high-pass's history before its rows are
+   written (:mod:`road_env.runtime.airborne`; no added latency, nothing changed where no
+   sample is airborne); with ``airborne_column=True`` the rows gain a third column, 1.0
+   in such a span;
+4. the high-pass of the file's ``filter.mode``: ``"linear-phase"`` (the zero-phase
    Butterworth's central taps, :mod:`road_env.linear_phase`; the output describing sample
    ``k`` is produced when sample ``k + latency_samples`` arrives) or ``"causal"`` (the
    Butterworth forward, from rest, no latency);
-4. with an adaptive policy: every ``policy.window_s`` seconds the features of the window
+5. with an adaptive policy: every ``policy.window_s`` seconds the features of the window
    just completed choose new gains, which apply from the next sample on; the observer's
    physical state carries over unchanged (no restart).
 
-Every output row is ``(time, road)``: the time of the road sample it describes and its
-elevation in metres. The output does not depend on how the stream is cut into chunks.
-Every output row is finite: the input bounds, the stable observer and the validated state
+Every output row is ``(time, road)`` (``(time, road, airborne)`` with the column): the
+time of the road sample it describes and its elevation in metres. The output does not
+depend on how the stream is cut into chunks. Every output row is finite: the input bounds, the stable observer and the validated state
 keep the arithmetic far from overflow, and a last check refuses a non-finite row rather
 than write it.
 """
