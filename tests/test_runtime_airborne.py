@@ -158,12 +158,15 @@ FLYING_WHOLE: dict = {}
 
 
 @pytest.mark.parametrize("one_by_one", [False, True])
-def test_save_and_resume_with_a_span_open_across_the_split(tmp_path, flying, one_by_one):
+@pytest.mark.parametrize("where", ["in the air", "landed, not yet closed"])
+def test_save_and_resume_with_a_span_open_across_the_split(tmp_path, flying, one_by_one,
+                                                           where):
     accel, times, _, _ = flying
     flags = StreamingRecoverer(GAINS)._bridge.flags(accel)
     start, end = max(runs_of(flags), key=lambda run: run[1] - run[0])
-    split = int(start) + 1  # the span is open at the split
-    assert end > start
+    # the span is open at the split: in the air, or landed with its closing sample next
+    split = int(start) + 1 if where == "in the air" else int(end) + 2
+    assert end > start and not flags[end + 1:end + 3].any()
     sizes = [split] + ([1] * 30 if one_by_one else [])
     whole, _ = run(GAINS, accel, times, sizes, airborne_column=True)
     first = StreamingRecoverer(GAINS, airborne_column=True)

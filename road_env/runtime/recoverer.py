@@ -30,9 +30,9 @@ Pipeline per sample ``k`` (time ``t[k]``, accelerations ``r[k]``, speed ``v[k]``
 
 Every output row is ``(time, road)`` (``(time, road, airborne)`` with the column): the
 time of the road sample it describes and its elevation in metres. The output does not
-depend on how the stream is cut into chunks. Every output row is finite: the input bounds, the stable observer and the validated state
-keep the arithmetic far from overflow, and a last check refuses a non-finite row rather
-than write it.
+depend on how the stream is cut into chunks. Every output row is finite: the input
+bounds, the stable observer and the validated state keep the arithmetic far from
+overflow, and a last check refuses a non-finite row rather than write it.
 """
 
 from __future__ import annotations

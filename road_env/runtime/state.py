@@ -304,8 +304,7 @@ def _check_airborne(airborne: dict | None, n: int, template: StreamingRecoverer)
         raise ValueError(f"{where}.last_air: {last_air} is not a sample of the {n} seen")
     if open_start is not None:
         gap = 2 * template._bridge.margin + 2
-        if not (open_start <= last_air and last_air - open_start <= MAX_SAMPLES
-                and n < last_air + gap):
+        if not (open_start <= last_air and n <= last_air + gap):
             raise ValueError(f"{where}.open_start: an open span must start at or before its "
                              f"last airborne sample ({open_start} > {last_air}) and end within "
                              f"{gap} samples of the stream's {n} (else it has closed)")
