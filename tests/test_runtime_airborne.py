@@ -311,3 +311,28 @@ def test_condition_flags_segments_from_the_runtimes_column(tmp_path, capsys, fly
         flags = [row["airborne"] == "true" for row in csv.DictReader(stream)]
     segment = (np.arange(truth.size) / FS * 8.0 // 10.0).astype(int)
     assert flags == [bool(truth[segment == k].any()) for k in range(len(flags))]
+
+
+def test_a_margin_widens_the_spans_as_calibrations_spread_mask_on_both_paths(flying):
+    from road_env.calibration.liftoff import spread_mask
+    from road_env.linear_phase import linear_phase_taps
+    from road_env.runtime.airborne import AirborneBridge
+    from road_env.runtime.stream_filters import StreamingFIR
+
+    accel, _, _, _ = flying
+    raw = RECOVERY.recover(accel.T, FS)
+    taps = linear_phase_taps(GAINS.highpass, FS, M)
+    blocks, by_block = AirborneBridge(CAR.mu / CAR.ms, FS, M, margin_s=0.02), StreamingFIR(taps)
+    steps, by_step = AirborneBridge(CAR.mu / CAR.ms, FS, M, margin_s=0.02), StreamingFIR(taps)
+    cuts = [0, 999, 1000, 1700, raw.size]
+    y_block = np.concatenate([blocks.block(raw[a:b], accel[a:b], by_block)
+                              for a, b in zip(cuts[:-1], cuts[1:], strict=True)])
+    y_step = np.array([steps.step(float(x), v, by_step)
+                       for x, v in zip(raw, accel.tolist(), strict=True)])
+    np.testing.assert_allclose(y_step, y_block, rtol=0, atol=1e-13)
+    expected = spread_mask(blocks.flags(accel), FS, 0.02)
+    np.testing.assert_array_equal(blocks.column(0, raw.size), expected)
+    np.testing.assert_array_equal(steps.column(0, raw.size), expected)
+    assert blocks.span_samples == steps.span_samples > expected.sum() - 4 * blocks.margin
+    with pytest.raises(ValueError, match="half the latency"):
+        AirborneBridge(0.15, FS, 10, margin_s=0.05)
