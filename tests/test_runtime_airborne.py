@@ -1,5 +1,6 @@
 """Tyre lift-off in the streaming runtime: airborne spans found, marked and bridged."""
 
+import itertools
 import json
 
 import numpy as np
@@ -326,7 +327,7 @@ def test_a_margin_widens_the_spans_as_calibrations_spread_mask_on_both_paths(fly
     steps, by_step = AirborneBridge(CAR.mu / CAR.ms, FS, M, margin_s=0.02), StreamingFIR(taps)
     cuts = [0, 999, 1000, 1700, raw.size]
     y_block = np.concatenate([blocks.block(raw[a:b], accel[a:b], by_block)
-                              for a, b in zip(cuts[:-1], cuts[1:], strict=True)])
+                              for a, b in itertools.pairwise(cuts)])
     y_step = np.array([steps.step(float(x), v, by_step)
                        for x, v in zip(raw, accel.tolist(), strict=True)])
     np.testing.assert_allclose(y_step, y_block, rtol=0, atol=1e-13)

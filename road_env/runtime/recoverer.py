@@ -231,8 +231,9 @@ class StreamingRecoverer:
                         AirborneBridge(ratio, self.fs, self._filter_latency, bridge=bridge))
         if airborne_column and self._bridge is None:
             raise ValueError("airborne_column needs the lift-off test: both accelerometers "
-                             "(a tyre-force file, or an observer file of sensor set 'both') "
-                             "and the linear-phase mode; this gain file has sensors "
+                             "(a tyre-force file, or an observer file of sensor set 'both'; "
+                             "not a Kalman smoother file) and the linear-phase mode; this "
+                             "gain file has sensors "
                              f"{gain_file.sensors!r}, method {gain_file.method!r}, mode "
                              f"{gain_file.filter.mode!r}")
         self.bridge = bool(bridge)
