@@ -337,3 +337,23 @@ def test_a_margin_widens_the_spans_as_calibrations_spread_mask_on_both_paths(fly
     assert blocks.span_samples == steps.span_samples > expected.sum() - 4 * blocks.margin
     with pytest.raises(ValueError, match="half the latency"):
         AirborneBridge(0.15, FS, 10, margin_s=0.05)
+
+
+def test_batch_summary_gives_the_share_of_airborne_samples(tmp_path, flying):
+    import csv
+
+    from road_env.runtime.batch import main as batch
+
+    accel, times, _, _ = flying
+    gains, log = tmp_path / "g.json", tmp_path / "log.csv"
+    write_gain_file(gains, GAINS)
+    log.write_text("time,sprung_accel,unsprung_accel\n" + "".join(
+        f"{t!r},{s!r},{u!r}\n" for t, (s, u) in zip(times.tolist(), accel.tolist(),
+                                                    strict=True)))
+    expected, _ = run(GAINS, accel, times, airborne_column=True)  # (the log as is)
+    assert batch(["--gains", str(gains), "--inputs", str(log), "--out", str(tmp_path / "out"),
+                  "--speed", "8", "--segment", "10", "--quiet"]) == 0
+    with (tmp_path / "out" / "summary.csv").open() as stream:
+        (row,) = list(csv.DictReader(stream))
+    assert abs(float(row["airborne_percent"]) - 100 * expected[:, 2].mean()) < 1.0
+    assert int(row["airborne_segments"]) > 0

@@ -12,7 +12,8 @@ skips the drives whose result matches and redoes the rest. A drive that fails is
 (in the summary and on stderr) and never stops the others; it is tried again next time.
 
 Outputs, written when every drive is done: ``summary.csv`` (one row per drive: status,
-segments, length, length-weighted mean IRI, flagged segments, the message of a failure),
+segments, length, length-weighted mean IRI, flagged segments, the percentage of samples
+the runtime found airborne, the message of a failure),
 ``segments.csv`` (every segment of every drive, a ``drive`` column first) and
 ``segments.geojson`` (one FeatureCollection, a ``drive`` property on each feature). The
 tables are sorted by input path, so any scheduler gives the same files.
@@ -77,7 +78,7 @@ BATCH_FILES = ("summary.csv", "segments.csv", "segments.geojson")
 #: Most --jobs.
 MAX_JOBS = 256
 _SUMMARY_COLUMNS = ("drive", "status", "segments", "length_m", "mean_iri_m_per_km",
-                    "low_speed_segments", "airborne_segments", "message")
+                    "low_speed_segments", "airborne_segments", "airborne_percent", "message")
 
 
 def expand_inputs(patterns: list[str]) -> list[str]:
@@ -98,7 +99,8 @@ def _options(args: argparse.Namespace) -> dict:
 def drive_result(path: str, gains: dict, options: dict) -> dict:
     """One drive's condition, as plain data (runs in a worker; writes nothing).
 
-    ``{"drive", "status": "ok" | "error", "message", "summary", "segments"}``.
+    ``{"drive", "status": "ok" | "error", "message", "summary", "segments",
+    "airborne_share"}`` (the share of samples the runtime found airborne, or None).
     """
     try:
         from threadpoolctl import threadpool_limits
@@ -118,7 +120,8 @@ def drive_result(path: str, gains: dict, options: dict) -> dict:
             return _failed(path, f"unexpected {type(error).__name__}: {error} (a bug: "
                            "please report it)")
     return {"drive": path, "status": "ok", "message": "", "summary": result.summary,
-            "segments": [asdict(s) for s in result.segments]}
+            "segments": [asdict(s) for s in result.segments],
+            "airborne_share": result.airborne_share}
 
 
 def _failed(path: str, message: str) -> dict:
@@ -234,7 +237,18 @@ def _summary_row(result: dict) -> dict:
             None if mean is None else round(mean, 6),
             "low_speed_segments": sum(s.low_speed for s in table),
             "airborne_segments": sum(bool(s.airborne) for s in table),
+            "airborne_percent": _percent(result.get("airborne_share")),
             "message": result["message"]}
+
+
+def _percent(share: float | None) -> float | None:
+    """A share as a percentage to 1e-4, or None (no lift-off test, or a record stored
+    before the runtime had one)."""
+    if share is None:
+        return None
+    if not (isinstance(share, (int, float)) and 0 <= share <= 1):
+        raise ValueError(f"airborne_share: must be within 0 and 1, got {share!r}")
+    return round(100 * float(share), 4)
 
 
 def _csv_field(value: object) -> str:

@@ -86,7 +86,9 @@ _BLOCK = 1 << 16
 
 
 class ConditionMap:
-    """The result of :func:`condition_map`: segments, profile, speed, and the summary."""
+    """The result of :func:`condition_map`: segments, profile, speed, and the summary;
+    ``airborne_share`` the share of samples the runtime found airborne (None where the
+    gain file does not run its lift-off test)."""
 
     def __init__(self, segment_rows: list[Segment], chainage: np.ndarray,
                  profile: np.ndarray, rows: np.ndarray, speed: np.ndarray,
@@ -98,6 +100,8 @@ class ConditionMap:
         self.speed = speed
         self.summary = summary
         self.where = where
+        self.airborne_share = (float(np.mean(rows[:, 2])) if rows.shape[1] == 3 and rows.size
+                               else None)
 
 
 def recover(prepared: PreparedLog, gain_file: GainFile) -> np.ndarray:
