@@ -11,6 +11,9 @@
  *
  * road_env.plants.nonlinear_quarter_car wraps it and runs the same arithmetic in Python
  * where this module was not built (road_env.plants.nonlinear_quarter_car.rk4_states).
+ *
+ * Also here: the two-regime (asymmetric damper) predictor of the switched fixed-lag
+ * smoother, wrapped by road_env.switched (same arithmetic in Python there).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -125,14 +128,92 @@ done:
     return result;
 }
 
+/* The switched steady-state predictor of the fixed-lag smoother (road_env.switched):
+ * two regimes (0: compression, the relative velocity x[3] - x[2] > 0; 1: rebound), each
+ * x <- A_r x + B_r y[k]; writes the innovations e[k] = y[k] - H_r x and the predicted
+ * road road[k] = x[n - 1] before the update. */
+#define SWITCHED_MAX_STATES 16
+#define SWITCHED_MAX_SENSORS 4
+
+static void switched_run(Py_ssize_t n, Py_ssize_t m, Py_ssize_t n_samples, const double *a,
+                         const double *b, const double *h, const double *y, double *x,
+                         double *e, double *road)
+{
+    double next[SWITCHED_MAX_STATES];
+    for (Py_ssize_t k = 0; k < n_samples; ++k) {
+        const double *yk = y + k * m;
+        const int regime = (x[3] - x[2] > 0) ? 0 : 1;
+        const double *ar = a + regime * n * n, *br = b + regime * n * m,
+                     *hr = h + regime * m * n;
+        road[k] = x[n - 1];
+        for (Py_ssize_t j = 0; j < m; ++j) {
+            double p = 0.0;
+            for (Py_ssize_t i = 0; i < n; ++i) p += hr[j * n + i] * x[i];
+            e[k * m + j] = yk[j] - p;
+        }
+        for (Py_ssize_t i = 0; i < n; ++i) {
+            double s = 0.0;
+            for (Py_ssize_t j = 0; j < n; ++j) s += ar[i * n + j] * x[j];
+            for (Py_ssize_t j = 0; j < m; ++j) s += br[i * m + j] * yk[j];
+            next[i] = s;
+        }
+        for (Py_ssize_t i = 0; i < n; ++i) x[i] = next[i];
+    }
+}
+
+PyDoc_STRVAR(switched_doc,
+"switched(a, b, h, y, state, e, road)\n\n"
+"Run the two-regime predictor: a (2, n, n), b (2, n, m), h (2, m, n), y (n_samples, m),\n"
+"state (n,) updated in place, e (n_samples, m) and road (n_samples,) written; all\n"
+"C-contiguous float64, 4 <= n <= 16, 1 <= m <= 4.");
+
+static PyObject *switched(PyObject *self, PyObject *args)
+{
+    PyObject *objects[7];
+    if (!PyArg_ParseTuple(args, "OOOOOOO", &objects[0], &objects[1], &objects[2],
+                          &objects[3], &objects[4], &objects[5], &objects[6]))
+        return NULL;
+    static const char *names[7] = {"a", "b", "h", "y", "state", "e", "road"};
+    Py_buffer views[7];
+    int held = 0;
+    PyObject *result = NULL;
+    for (; held < 7; ++held)
+        if (get_buffer(objects[held], &views[held], held >= 4, names[held]) < 0) goto done;
+    {
+        const Py_ssize_t d = (Py_ssize_t)sizeof(double);
+        const Py_ssize_t n = views[4].len / d;
+        const Py_ssize_t m = n > 0 ? views[2].len / d / n / 2 : 0;
+        const Py_ssize_t n_samples = m > 0 ? views[3].len / d / m : 0;
+        if (n < 4 || n > SWITCHED_MAX_STATES || m < 1 || m > SWITCHED_MAX_SENSORS ||
+            views[0].len != 2 * n * n * d || views[1].len != 2 * n * m * d ||
+            views[2].len != 2 * m * n * d || views[3].len != n_samples * m * d ||
+            views[5].len != n_samples * m * d || views[6].len != n_samples * d) {
+            PyErr_SetString(PyExc_ValueError, "switched: a (2, n, n), b (2, n, m), h (2, m, n), "
+                            "y and e (n_samples, m), state (n,), road (n_samples,); "
+                            "4 <= n <= 16, 1 <= m <= 4");
+            goto done;
+        }
+        Py_BEGIN_ALLOW_THREADS
+        switched_run(n, m, n_samples, views[0].buf, views[1].buf, views[2].buf, views[3].buf,
+                     views[4].buf, views[5].buf, views[6].buf);
+        Py_END_ALLOW_THREADS
+    }
+    Py_INCREF(Py_None);
+    result = Py_None;
+done:
+    for (int i = 0; i < held; ++i) PyBuffer_Release(&views[i]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"rk4", rk4, METH_VARARGS, rk4_doc},
+    {"switched", switched, METH_VARARGS, switched_doc},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "road_env._quarter_car",
-    "Fixed-step RK4 integration of the nonlinear quarter car.", -1, methods,
+    "Fixed-step RK4 integration of the nonlinear quarter car; the switched predictor.", -1, methods,
     NULL, NULL, NULL, NULL,
 };
 

@@ -30,6 +30,14 @@ per-tap work: ``b_j = Phi_p^T b_{j+1} + H^T S^-1 e_j`` backward, then
 data there, as the streaming stage (:mod:`road_env.runtime.kalman_stage`) gives when the
 stream finishes.
 
+With ``rebound_compression`` other than 1 the smoother carries the damper's asymmetry: its
+predictor is the switched one of :mod:`road_env.switched` (one steady-state predictor per
+damper regime, chosen per sample from the predicted relative velocity), and the FIR on its
+innovations keeps the taps of the linear-equivalent car (the mean damping): the exact
+fixed-lag smoother of a switched model would need taps that depend on the regimes ahead.
+It is then no longer LTI: :meth:`FixedLagSmoother.frequency_response` is the linear
+equivalent's.
+
 Only ``level / noise_std^2`` shapes the gains (scaling both covariances leaves them
 unchanged): the two are kept as parameters because each has a physical meaning, and an
 optimiser sees a ridge along which the penalty is constant.
@@ -46,6 +54,7 @@ import numpy as np
 from road_env.kalman import checked_measurements, road_model_design
 from road_env.lti import DiscreteSystem, single_threaded_blas
 from road_env.statespace import SensorSet, StateSpaceModel, quarter_car_model, sensor_names
+from road_env.switched import damping_factors, run_switched
 from road_env.vehicle import QuarterCar
 
 __all__ = ["PARAMETER_NAMES", "FixedLagSmoother", "lag_samples"]
@@ -87,12 +96,15 @@ class FixedLagSmoother:
         Accelerometer noise per sample, m/s^2.
     lag_s : float
         Lag, s (``round(lag_s * fs)`` samples, at least 0).
+    rebound_compression : float
+        The damper's rebound/compression ratio (default 1: the linear smoother); ``car.cs``
+        is the mean of the two rates. Not a tuned parameter: the car's, as identified.
 
     Raises
     ------
     ValueError
         For a parameter that is not positive and finite (the lag may be 0), or a model
-        whose Riccati equation has no stabilising solution.
+        (either damper regime) whose Riccati equation has no stabilising solution.
     """
 
     car: QuarterCar
@@ -102,9 +114,10 @@ class FixedLagSmoother:
     level: float
     noise_std: float
     lag_s: float
+    rebound_compression: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("fs", "corner_hz", "level", "noise_std"):
+        for name in ("fs", "corner_hz", "level", "noise_std", "rebound_compression"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float, np.number)) and math.isfinite(value)
                     and value > 0):
@@ -125,16 +138,55 @@ class FixedLagSmoother:
                              f"{self.corner_hz!r}, level {self.level!r}, noise_std "
                              f"{self.noise_std!r} ({error})") from None
         object.__setattr__(self, "design", design)
+        regimes = None
+        if self.is_switched:
+            regimes = []
+            for factor in damping_factors(self.rebound_compression):
+                c = self.car
+                car = QuarterCar(ms=c.ms, mu=c.mu, ks=c.ks, cs=c.cs * factor, kt=c.kt)
+                try:
+                    with single_threaded_blas():
+                        regimes.append(road_model_design(
+                            car, self.sensors, 2.0 * math.pi * float(self.corner_hz),
+                            float(self.level), float(self.noise_std), float(self.fs))[0])
+                except (ValueError, RuntimeError, np.linalg.LinAlgError,
+                        FloatingPointError) as error:
+                    raise ValueError(f"FixedLagSmoother: no steady-state gains for the damper "
+                                     f"regime of {factor:.4g} cs (rebound_compression "
+                                     f"{self.rebound_compression!r}; {error})") from None
+        object.__setattr__(self, "regimes", regimes)
 
     @classmethod
     def from_parameters(cls, car: QuarterCar, sensors: SensorSet, fs: float,
-                        parameters: np.ndarray) -> FixedLagSmoother:
+                        parameters: np.ndarray, rebound_compression: float = 1.0
+                        ) -> FixedLagSmoother:
         """The smoother of a parameter vector ``[corner_hz, level, noise_std, lag_s]``."""
         p = np.asarray(parameters, dtype=float).reshape(-1)
         if p.shape != (4,):
             raise ValueError(f"kalman parameters must be [corner_hz, level, noise_std, lag_s], "
                              f"got {p.tolist()}")
-        return cls(car, sensors, float(fs), *(float(v) for v in p))
+        return cls(car, sensors, float(fs), *(float(v) for v in p),
+                   rebound_compression=float(rebound_compression))
+
+    @property
+    def is_switched(self) -> bool:
+        """Whether the predictor switches between damper regimes (ratio other than 1)."""
+        return float(self.rebound_compression) != 1.0
+
+    @cached_property
+    def switched_predictor(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(a, b, h)``, ``(2, n, n)``, ``(2, n, m)`` and ``(2, m, n)``: the predictor
+        ``A_p = Phi (I - K H)``, ``B_p = Phi K`` and the measurement rows ``H`` of each damper
+        regime (compression, rebound); both the linear one when :attr:`is_switched` is
+        False."""
+        designs = self.regimes if self.is_switched else [self.design, self.design]
+        a, b, h = [], [], []
+        for d in designs:
+            n = d.phi.shape[0]
+            a.append(d.phi @ (np.eye(n) - d.gain @ d.h))
+            b.append(d.phi @ d.gain)
+            h.append(d.h)
+        return np.array(a), np.array(b), np.array(h)
 
     @property
     def parameters(self) -> np.ndarray:
@@ -188,6 +240,8 @@ class FixedLagSmoother:
         """The predictor from rest: innovations ``(..., n_sensors, n_samples)`` and the
         predicted road ``zr_{k|k-1}`` ``(..., n_samples)``."""
         measured = self._check(measured)
+        if self.is_switched:
+            return self._switched_innovations(measured)
         a_p, b_p, h = self.predictor
         n, m = a_p.shape[0], h.shape[0]
         rows = [*(-h), np.eye(n)[-1]]  # outputs: -H x (then + y), the road state
@@ -204,6 +258,18 @@ class FixedLagSmoother:
                 else:
                     road += y
         return e, road
+
+    def _switched_innovations(self, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`innovations` of the switched predictor (one per-sample loop per signal)."""
+        a, b, h = self.switched_predictor
+        lead = measured.shape[:-2]
+        flat = measured.reshape((-1, *measured.shape[-2:]))
+        e = np.empty_like(flat)
+        road = np.empty((flat.shape[0], flat.shape[-1]))
+        for i, signal in enumerate(flat):
+            innovations, road[i], _ = run_switched(a, b, h, signal.T, np.zeros(a.shape[1]))
+            e[i] = innovations.T
+        return e.reshape(measured.shape), road.reshape(lead + measured.shape[-1:])
 
     def smooth(self, measured: np.ndarray) -> np.ndarray:
         """Fixed-lag road estimates ``zr_{j|min(j+L, N-1)}``, ``(..., n_samples)`` m.
@@ -244,7 +310,8 @@ class FixedLagSmoother:
     # -- frequency domain ------------------------------------------------------------------
     def frequency_response(self, frequencies_hz: np.ndarray,
                            plant: StateSpaceModel | QuarterCar | None = None) -> np.ndarray:
-        """Road-to-estimated-road response (the lag removed) on a linear ``plant``.
+        """Road-to-estimated-road response (the lag removed) on a linear ``plant``
+        (of the linear-equivalent smoother when :attr:`is_switched`).
 
         ``plant`` (the smoother's own car by default) makes the accelerations, taken in
         continuous time at ``j 2 pi f``; the smoother's discrete response is taken at
