@@ -49,7 +49,13 @@ sensor set, no ``G``, ``H`` or ``policy``; ``car`` is its model::
       "kalman": {"corner_hz": 3.0,         # Hz, > 0: the road state's shaping corner
                  "level": 0.0007,          # m^2/s, > 0: its white-noise intensity
                  "noise_std": 0.037,       # m/s^2, > 0: accelerometer noise per sample
-                 "lag_s": 2.0},            # s, >= 0: round(lag_s * sample_rate_hz) samples
+                 "lag_s": 2.0,             # s, >= 0: round(lag_s * sample_rate_hz) samples
+                 "rebound_compression": 3.0},  # optional (absent: 1, the linear smoother)
+
+``kalman.rebound_compression`` (0.05 to 20) is the damper's rebound/compression ratio, the
+mean of the two rates being ``car.cs``: the smoother's predictor switches between the two
+damper regimes (:mod:`road_env.switched`). It is written only when it is not 1, so a linear
+kalman file's text is unchanged.
 
 For a kalman file ``filter.latency_samples`` is the whole output latency, the lag
 included: the linear-phase high-pass uses the taps of ``latency_samples - lag`` (at least
@@ -153,6 +159,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "kalman.level": (1e-15, 1e6),     # m^2/s
     "kalman.noise_std": (1e-9, 1e4),  # m/s^2
     "kalman.lag_s": (0.0, 3600.0),    # s (and within the latency, in samples)
+    "kalman.rebound_compression": (0.05, 20.0),  # damper rebound / compression rate
 }
 
 
@@ -278,16 +285,19 @@ class GainFile:
     def create_kalman(cls, car: QuarterCar, sensors: str, sample_rate_hz: float,
                       parameters: Any, *, highpass: HighPass | None = None,
                       mode: str = "linear-phase", latency_samples: int | None = None,
-                      provenance: Provenance | None = None) -> GainFile:
+                      provenance: Provenance | None = None,
+                      rebound_compression: float = 1.0) -> GainFile:
         """A fixed-lag smoother's gain file of ``parameters`` ``[corner_hz, level,
-        noise_std, lag_s]``.
+        noise_std, lag_s]`` (``rebound_compression``: the damper's asymmetry the smoother
+        carries, 1 for none).
 
         ``latency_samples`` defaults to :func:`road_env.linear_phase.default_latency` (or
         the lag plus one, if longer) in ``"linear-phase"`` mode and to the lag in
         ``"causal"`` mode.
         """
         highpass = HighPass() if highpass is None else highpass
-        smoother = FixedLagSmoother.from_parameters(car, sensors, sample_rate_hz, parameters)
+        smoother = FixedLagSmoother.from_parameters(car, sensors, sample_rate_hz, parameters,
+                                                    rebound_compression)
         if latency_samples is None:
             latency_samples = (max(default_latency(highpass, sample_rate_hz),
                                    smoother.lag_samples + 1)
@@ -345,7 +355,8 @@ class GainFile:
         values = np.asarray(parameters, dtype=float).reshape(-1)
         if self.method == "kalman":
             return replace(self, kalman=FixedLagSmoother.from_parameters(
-                self.car, self.sensors, self.sample_rate_hz, values))
+                self.car, self.sensors, self.sample_rate_hz, values,
+                self.kalman.rebound_compression))
         if self.method == "tyre-force":
             return replace(self, tyre_force=TyreForceRecovery.from_parameters(values))
         return self.with_gains(values[0], values[1:])
@@ -384,9 +395,10 @@ class GainFile:
                                                 self.tyre_force.parameters.tolist(),
                                                 strict=True))}
         elif self.method == "kalman":
-            structure = {"method": self.method,
-                         "kalman": dict(zip(_KALMAN_FIELDS, self.kalman.parameters.tolist(),
-                                            strict=True))}
+            section = dict(zip(_KALMAN_FIELDS, self.kalman.parameters.tolist(), strict=True))
+            if self.kalman.is_switched:
+                section["rebound_compression"] = float(self.kalman.rebound_compression)
+            structure = {"method": self.method, "kalman": section}
         else:
             structure = {"G": self.G, "H": list(self.H)}
         data = {
@@ -548,8 +560,10 @@ def _validate(data: Any) -> GainFile:
 
 def _kalman(data: Any, car: QuarterCar, sensors: str, fs: float) -> FixedLagSmoother:
     """The ``kalman`` section: every parameter in range, and a model with steady-state gains."""
-    values = _fields.mapping(data, "kalman", _KALMAN_FIELDS)
+    values = _fields.mapping(data, "kalman", _KALMAN_FIELDS, optional=("rebound_compression",))
     parameters = [_ranged(values[name], f"kalman.{name}") for name in _KALMAN_FIELDS]
+    ratio = (_ranged(values["rebound_compression"], "kalman.rebound_compression")
+             if "rebound_compression" in values else 1.0)
     if not parameters[0] < fs / 2:
         raise ValueError(f"kalman.corner_hz: {parameters[0]!r} Hz must be below the Nyquist "
                          f"frequency {fs / 2:g} Hz of sample_rate_hz")
@@ -561,7 +575,7 @@ def _kalman(data: Any, car: QuarterCar, sensors: str, fs: float) -> FixedLagSmoo
         raise ValueError(f"kalman.lag_s: {parameters[3]!r} s is {lag} samples at {fs:g} Hz, "
                          f"over the {MAX_LATENCY_SAMPLES} a stream can hold")
     try:
-        return FixedLagSmoother(car, sensors, fs, *parameters)
+        return FixedLagSmoother(car, sensors, fs, *parameters, rebound_compression=ratio)
     except ValueError as error:
         raise ValueError(f"kalman: {error}") from None
 

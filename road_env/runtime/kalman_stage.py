@@ -14,6 +14,11 @@ starts from rest, as the high-pass's history does). At the end (:meth:`KalmanSta
 the last ``L`` estimates are completed with zero innovations: the smoother of all the data
 there, exactly :meth:`road_env.FixedLagSmoother.smooth`.
 
+With a damper asymmetry (``FixedLagSmoother.rebound_compression`` other than 1) the
+predictor is the switched one (:func:`road_env.switched.run_switched`, a per-sample loop,
+compiled where built) and the FIR the linear-equivalent car's, as
+:meth:`road_env.FixedLagSmoother.smooth` runs them; the state is the same vector.
+
 The state is one vector: the outputs still to mask (``min(count, L)`` of the samples
 seen), the predictor's state, each innovation's last ``L`` values and the last ``L``
 predicted roads.
@@ -28,6 +33,7 @@ import numpy as np
 from road_env.fixed_lag import FixedLagSmoother
 from road_env.lti import DiscreteSystem, single_threaded_blas
 from road_env.runtime.stream_filters import StreamingFIR
+from road_env.switched import run_switched
 
 __all__ = ["KalmanStage"]
 
@@ -90,6 +96,7 @@ class KalmanStage:
         # FIR taps w_i = c_{L-i}: output k sums c_m e_{k-L+m}.
         self._firs = [StreamingFIR(smoother.taps[ch, ::-1]) for ch in range(self._m)]
         self._delay = _Delay(self.latency_samples)
+        self._switched = smoother.switched_predictor if smoother.is_switched else None
         self.x = np.zeros(n)
         self.count = 0  # samples seen, up to L (the outputs before it are masked)
         self.started = False
@@ -103,8 +110,9 @@ class KalmanStage:
         ValueError
             If the parameters are out of range or the model has no steady-state gains.
         """
+        ratio = gain_file.kalman.rebound_compression if gain_file.kalman is not None else 1.0
         return cls(FixedLagSmoother.from_parameters(gain_file.car, gain_file.sensors,
-                                                    gain_file.sample_rate_hz, gains))
+                                                    gain_file.sample_rate_hz, gains, ratio))
 
     # -- samples ---------------------------------------------------------------------------
     def process(self, block: np.ndarray) -> np.ndarray:
@@ -113,6 +121,12 @@ class KalmanStage:
         if n == 0:
             return np.empty(0)
         self.started = True
+        if self._switched is not None:
+            e, predicted, self.x = run_switched(*self._switched, block, self.x)
+            road = self._delay.block(predicted)
+            for ch, fir in enumerate(self._firs):
+                road = road + fir.block(e[:, ch])
+            return self._mask(road)
         y = np.ascontiguousarray(block.T)  # (m, n)
         states = np.zeros((self._m, self.x.size))
         states[0] = self.x  # the carried state enters once; the rest is superposition
@@ -140,11 +154,15 @@ class KalmanStage:
         """One sample (plain floats) in, the road ``L`` samples back out."""
         self.started = True
         x = self.x
-        predicted = self._h @ x
+        a, b, h = self._a, self._b, self._h
+        if self._switched is not None:  # the damper regime of the predicted state
+            regime = 0 if x[3] - x[2] > 0 else 1
+            a, b, h = (matrices[regime] for matrices in self._switched)
+        predicted = h @ x
         road = self._delay.step(float(x[-1]))
         for ch, fir in enumerate(self._firs):
             road += fir.step(values[ch] - float(predicted[ch]))
-        self.x = self._a @ x + self._b @ np.asarray(values, dtype=float)
+        self.x = a @ x + b @ np.asarray(values, dtype=float)
         if self.count < self.latency_samples:
             self.count += 1
             return 0.0
