@@ -18,9 +18,13 @@ profile from one 36 s drive at 15 m/s (output-error identification, gains re-tun
 the runtime on four other drives of the same car: two further stand-in measured roads (a
 bent spectrum, flat equivalent Gd 35e-6 m^3 to 0.4 cycles/m then five-fold down by
 1.6 cycles/m, IRI about 3 m/km) at 10 and 25 m/s, a jointed concrete road (slabs 4-6 m,
-curl, faulting) at 20 m/s and ISO B at 12 m/s. Cars: the near one above and a stand-in of
-the issue's real car's identified quarter car (ks three times the thesis car's per unit
-mass, kt 8 % lower and mu 13 % higher per unit mass than issue 19's identified figures
+curl, faulting) at 20 m/s, ISO B at 12 m/s and rough ISO D at 25 m/s (issue 19's case
+that no linear recovery reaches). The calibrated file is an observer's or, where the
+identified damper asymmetry is significant and it wins the calibration's validation, the
+switched fixed-lag smoother's (:mod:`road_env.switched`); the rows below it say which.
+Cars: the near one above and a stand-in of the issue's real car's identified quarter car
+(ks three times the thesis car's per unit mass, kt 8 % lower and mu 13 % higher per unit
+mass than issue 19's identified figures
 give, nonlinear with the default asymmetry, cubic spring, bump stop, lift-off), noise
 0.05 m/s^2.
 
@@ -228,7 +232,7 @@ def sprung_reference(start: GainFile, retune_budget: int) -> None:
     from road_env.plants import NonlinearQuarterCar
 
     tests = (("measured", 2, 10.0), ("measured", 3, 25.0), ("jointed", 4, 20.0),
-             ("B", 5, 12.0))
+             ("B", 5, 12.0), ("D", 6, 25.0))
     print("| car | gain file | test drive | rel. RMS 1-20 Hz | correlation | IRI error per "
           "100 m | calibrate s |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
@@ -258,8 +262,18 @@ def sprung_reference(start: GainFile, retune_budget: int) -> None:
                  f"cubic 100, bump-stop gap 0.06, rate 10")
         print(f"|  | identified: {found} |  |  |  |  |  |")
         print(f"|  | true: {truth} |  |  |  |  |  |")
-        print(f"|  | gains: G {result.gain_file.G:.4g}, H {list(result.gain_file.H)} (START G "
-              f"{start.G:.4g}, H {list(start.H)}) |  |  |  |  |  |", flush=True)
+        calibrated = result.gain_file
+        if calibrated.method == "kalman":
+            corner, level, noise, lag = calibrated.kalman.parameters
+            recovery = (f"switched smoother: corner {corner:.4g} Hz, level {level:.3g} m^2/s, "
+                        f"noise {noise:.3g} m/s^2, lag {lag:g} s, rebound/compression "
+                        f"{calibrated.kalman.rebound_compression:.4g}")
+        else:
+            recovery = f"observer: G {calibrated.G:.4g}, H {list(calibrated.H)}"
+        print(f"|  | {recovery} (START G {start.G:.4g}, H {list(start.H)}) |  |  |  |  |  |")
+        if "validation" in result.extra:
+            print(f"|  | validation: {result.extra['validation']} |  |  |  |  |  |")
+        print(flush=True)
 
 
 def main() -> None:

@@ -15,7 +15,12 @@ sets the other parameters from the ratios:
   (tyre ratios) blind; with surveyed profiles, all four (and the damper's asymmetry, the
   cubic spring and a bump stop where the data shows them) by output-error identification
   (:mod:`road_env.calibration.identify`), from the sprung sensor alone or both, then the
-  gains re-tuned for the identified car (:mod:`road_env.calibration.retune`).
+  gains re-tuned for the identified car (:mod:`road_env.calibration.retune`). From the
+  sprung sensor alone, where the identified damper asymmetry is significant, the switched
+  fixed-lag smoother that carries it (:mod:`road_env.switched`) is tuned as well, both
+  recoveries are run by the streaming runtime on the surveyed drives' own measurements,
+  and the file is the one with the smaller error there (a ``kalman`` file when the
+  smoother wins; the provenance gives both errors).
 """
 
 from __future__ import annotations
@@ -41,14 +46,23 @@ from road_env.calibration.reference import (
     reference_tyre_ratios,
 )
 from road_env.calibration.reliability import blind_problems, reference_problems
-from road_env.calibration.retune import retune_gains
+from road_env.calibration.retune import (
+    SCORE_BAND_HZ,
+    retune_gains,
+    retune_switched_kalman,
+    validation_error,
+)
 from road_env.calibration.spectra import accelerometer_noise_std
 from road_env.calibration.speeds import fit_tyre_ratios_across_speeds, speed_diverse
 from road_env.gainfile import GainFile, Provenance
 from road_env.tyre_force import DEFAULT_LEAK, TyreForceRecovery
 from road_env.vehicle import QuarterCar
 
-__all__ = ["Calibration", "UnreliableCalibration", "calibrate"]
+__all__ = ["ASYMMETRY_MIN", "Calibration", "UnreliableCalibration", "calibrate"]
+
+#: Identified rebound/compression ratios within this factor of 1 (or within two sigma of it)
+#: count as a symmetric damper: no switched smoother is tried.
+ASYMMETRY_MIN = 1.1
 
 
 class UnreliableCalibration(CalibrationError):
@@ -64,8 +78,9 @@ class Calibration:
     ----------
     gain_file : GainFile
         The calibrated gain file.
-    method : {"tyre-force", "observer"}
-        Its recovery structure.
+    method : {"tyre-force", "observer", "kalman"}
+        Its recovery structure (``"kalman"``: the switched smoother won the validation of
+        an observer calibration).
     kind : {"blind", "reference"}
         How the car was identified.
     parameters : dict
@@ -189,11 +204,55 @@ def _physical_b(b: float, fs: float) -> float:
     return b + 1.0 / (12.0 * fs * fs)
 
 
+def _asymmetric(identification) -> bool:
+    """Whether the identified damper asymmetry is significant (:data:`ASYMMETRY_MIN`)."""
+    values = identification.parameters()
+    if "rebound/compression" not in values:
+        return False
+    ratio, std = values["rebound/compression"]
+    return (max(ratio, 1.0 / ratio) >= ASYMMETRY_MIN and abs(ratio - 1.0) > 2.0 * std)
+
+
+def _best_of_switched(observer_file: GainFile, identification, car: QuarterCar,
+                      drives: tuple[Drive, ...], noise: float, budget: int, seed: int,
+                      extra: dict) -> tuple[GainFile, str]:
+    """Tune the switched smoother carrying the identified asymmetry; of it and the observer
+    file, the one with the smaller runtime error on the surveyed drives (and its method)."""
+    fs = observer_file.sample_rate_hz
+    ratio = identification.rebound_compression
+    lag_s = 1.0
+    if observer_file.filter.mode == "linear-phase":  # the lag inside the high-pass's wait
+        lag_s = min(lag_s, (observer_file.filter.latency_samples - 1) / fs)
+    tuned = retune_switched_kalman(car, identification.plant(car.ms, "sprung"), "sprung",
+                                   ratio, fs, highpass=observer_file.highpass, drives=drives,
+                                   noise_std=noise, lag_s=lag_s, budget=budget, seed=seed)
+    extra["switched smoother"] = tuned.description
+    try:
+        kalman_file = GainFile.create_kalman(
+            car, "sprung", fs, tuned.parameters, highpass=observer_file.highpass,
+            mode=observer_file.filter.mode,
+            latency_samples=(observer_file.filter.latency_samples
+                             if observer_file.filter.mode == "linear-phase" else None),
+            rebound_compression=ratio)
+    except ValueError as error:
+        extra["validation"] = f"the switched smoother cannot run ({error}): observer kept"
+        return observer_file, "observer"
+    observer_error = validation_error(observer_file, drives)
+    kalman_error = validation_error(kalman_file, drives)
+    wins = kalman_error < observer_error
+    extra["validation"] = (
+        f"relative RMS error {SCORE_BAND_HZ[0]:g}-{SCORE_BAND_HZ[1]:g} Hz of the streaming "
+        f"runtime on the surveyed drives' measurements: observer {observer_error:.4g}, "
+        f"switched smoother {kalman_error:.4g}: the "
+        f"{'switched smoother (method kalman)' if wins else 'observer'} is written")
+    return (kalman_file, "kalman") if wins else (observer_file, "observer")
+
+
 def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
               method: str | None = None, reference: bool | None = None,
               optimiser: str = "cmaes", budget: int = 300, seed: int = 1,
               noise_std: float | None = None, retune_budget: int = 150,
-              force: bool = False) -> Calibration:
+              switched_budget: int = 40, force: bool = False) -> Calibration:
     """Calibrate ``start``'s car from ``drives``.
 
     Parameters
@@ -219,6 +278,10 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         Penalty evaluations of the observer's gain re-tuning after a reference
         calibration (:func:`road_env.calibration.retune.retune_gains`); 0 keeps the start
         file's gains.
+    switched_budget : int
+        Penalty evaluations of the switched smoother's tuning (sprung-only reference
+        calibrations with a significant damper asymmetry, :data:`ASYMMETRY_MIN`); 0 never
+        tries it.
     force : bool
         Return the calibration even where the data cannot support it
         (:mod:`road_env.calibration.reliability`), marked UNRELIABLE in its provenance;
@@ -342,6 +405,11 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
             raise CalibrationError(f"the start gains are unstable on the calibrated car "
                                    f"({error}); tune gains for it") from None
 
+        if (reference and start.sensors == "sprung" and switched_budget > 0
+                and retune_budget > 0 and _asymmetric(identification)):
+            gain_file, method = _best_of_switched(
+                gain_file, identification, car, drives, noise, switched_budget, seed, extra)
+
     # Refuse what the data cannot support, before anything is written.
     problems: list[str] = []
     if spectrum is not None:
@@ -360,7 +428,7 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
                      else "blind (ISO 8608 power-law prior on the recovered road's spectrum; "
                      "suspension from the two accelerometers)"),
            "reference": ("reference (surveyed profiles; output-error identification)"
-                         if method == "observer" else
+                         if method in ("observer", "kalman") else
                          "reference (surveyed profiles; least squares on the tyre force)")}[kind]
     notes = (f"calibrated {method} car, {how}, from {_describe(drives)}; start car "
              f"{car0.as_dict()} (start file sha256 {start.fingerprint()[:12]}); "
@@ -369,7 +437,7 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         car = gain_file.car
         extra["tyre lift-off"] = _lift_off_text(drives, car.mu / car.ms, kind)
     for key in ("road events", "speed criterion", "noise floor", "identification", "tyre lift-off",
-                "tyre lift-off dropped", "gains"):
+                "tyre lift-off dropped", "gains", "switched smoother", "validation"):
         if key in extra:
             notes += f"; {key}: {extra[key]}"
     if spectrum is not None:
@@ -382,7 +450,9 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
                             + (" UNRELIABLE" if problems else "")
                             + (" (output error; gains: nelder-mead)"
                                if reference and method == "observer" and "gains" in extra
-                               else ""),
+                               else "")
+                            + (" (output error; switched smoother: nelder-mead)"
+                               if method == "kalman" else ""),
                             notes=notes, seed=seed)
     gain_file = replace(gain_file, provenance=provenance)
     return Calibration(gain_file=gain_file, method=method, kind=kind, parameters=parameters,

@@ -10,6 +10,12 @@ extras included) and the observer running the identified linear car:
   the identified car with a small spread, at the accelerometer noise measured on the data;
 * the surveyed sections themselves, driven by the identified plant at the drive's speed
   and at 0.7 and 1.4 times it (real roads are not one power law).
+
+:func:`retune_switched_kalman` tunes the switched fixed-lag smoother (the identified
+damper asymmetry carried, :mod:`road_env.switched`) on the same drives: its road corner and
+level by Nelder-Mead in log units, the noise at the measured level and a fixed lag.
+:func:`validation_error` scores a gain file through the streaming runtime on the surveyed
+drives themselves, the measured accelerations: the calibration's own validation.
 """
 
 from __future__ import annotations
@@ -27,7 +33,8 @@ from road_env.scenarios import Randomisation, RoadSet, draw_road_set
 from road_env.statespace import quarter_car_model
 from road_env.vehicle import QuarterCar
 
-__all__ = ["BandPenalty", "GainRetune", "retune_gains"]
+__all__ = ["BandPenalty", "GainRetune", "KalmanRetune", "retune_gains",
+           "retune_switched_kalman", "tuning_sets", "validation_error"]
 
 #: The gain box of the search (the comparison's): G in 1/s, H per sensor.
 G_RANGE, H_RANGE = (0.01, 1e4), (0.01, 1e5)
@@ -79,6 +86,25 @@ def _section_set(drive: Drive, plant, sensors: str, factor: float, noise: float,
     return RoadSet(fs=fs, sensors=sensors, road=elevation[None], measured=accel[None],
                    speeds=np.array([speed]), classes=("surveyed",), cars=(plant.car,),
                    plants=(plant,))
+
+
+def tuning_sets(plant, sensors: str, fs: float, drives: tuple[Drive, ...], noise_std: float,
+                n_roads: int, duration: float, spread: float, seed: int) -> list[RoadSet]:
+    """The tuning drives of :func:`retune_gains`: ``n_roads`` randomised drives of
+    ``plant`` (spread ``spread``), then each surveyed section at :data:`SECTION_SPEEDS`."""
+    rng = np.random.default_rng(seed)
+    spec = Randomisation(parameter_spread=spread, noise_std=float(noise_std))
+    plant = replace(plant, sensors=sensors)
+    sets = [draw_road_set(rng, n_roads, duration=duration, fs=fs, sensors=sensors,
+                          randomisation=spec, plant=plant)]
+    for drive in drives:
+        if drive.road is None:
+            continue
+        for factor in SECTION_SPEEDS:
+            section = _section_set(drive, plant, sensors, factor, noise_std, rng)
+            if section is not None:
+                sets.append(section)
+    return sets
 
 
 class BandPenalty:
@@ -161,18 +187,8 @@ def retune_gains(car: QuarterCar, plant, sensors: str, G: float, H, fs: float, *
         The randomised drives: how many, how long (s), the car's spread about ``plant``
         and the seed.
     """
-    rng = np.random.default_rng(seed)
+    sets = tuning_sets(plant, sensors, fs, drives, noise_std, n_roads, duration, spread, seed)
     spec = Randomisation(parameter_spread=spread, noise_std=float(noise_std))
-    plant = replace(plant, sensors=sensors)
-    sets = [draw_road_set(rng, n_roads, duration=duration, fs=fs, sensors=sensors,
-                          randomisation=spec, plant=plant)]
-    for drive in drives:
-        if drive.road is None:
-            continue
-        for factor in SECTION_SPEEDS:
-            section = _section_set(drive, plant, sensors, factor, noise_std, rng)
-            if section is not None:
-                sets.append(section)
     penalty = BandPenalty(sets, car, highpass)
     lows = np.log([G_RANGE[0]] + [H_RANGE[0]] * len(np.ravel(H)))
     highs = np.log([G_RANGE[1]] + [H_RANGE[1]] * len(np.ravel(H)))
@@ -213,3 +229,131 @@ def retune_gains(car: QuarterCar, plant, sensors: str, G: float, H, fs: float, *
     return GainRetune(G=float(math.exp(best[0])), H=tuple(np.exp(best[1:]).tolist()),
                       start_penalty=float(start_penalty), penalty=float(penalty),
                       evaluations=evaluations, description=description)
+
+
+@dataclass(frozen=True)
+class KalmanRetune:
+    """What :func:`retune_switched_kalman` found.
+
+    Attributes
+    ----------
+    parameters : numpy.ndarray
+        ``[corner_hz, level, noise_std, lag_s]`` of the smoother.
+    rebound_compression : float
+        The damper asymmetry it carries.
+    start_penalty, penalty : float
+        The penalty on the tuning drives at the start parameters and at these.
+    evaluations : int
+        Penalty evaluations spent.
+    description : str
+        The search, for the provenance.
+    """
+
+    parameters: np.ndarray
+    rebound_compression: float
+    start_penalty: float
+    penalty: float
+    evaluations: int
+    description: str
+
+
+def _band_scores(sets: list[RoadSet], highpass) -> tuple[np.ndarray, list]:
+    """The score filter (high-pass, then :data:`SCORE_BAND_HZ`) and each set's filtered
+    truth, window and power."""
+    fs = sets[0].fs
+    band = scipy.signal.butter(4, list(SCORE_BAND_HZ), "bandpass", fs=fs, output="sos")
+    sos = np.concatenate([highpass.sos(fs), band])
+    out = []
+    for road_set in sets:
+        skip = round(SKIP_S * fs)
+        window = slice(skip, road_set.n_samples - skip)
+        truth = scipy.signal.sosfiltfilt(sos, road_set.road, axis=-1)[:, window]
+        out.append((road_set.measured, truth, window, np.sum(truth ** 2, axis=-1)))
+    return sos, out
+
+
+def retune_switched_kalman(car: QuarterCar, plant, sensors: str, rebound_compression: float,
+                           fs: float, *, highpass, drives: tuple[Drive, ...] = (),
+                           noise_std: float = 0.02, lag_s: float = 1.0, budget: int = 40,
+                           n_roads: int = 12, duration: float = 20.0, spread: float = 0.05,
+                           seed: int = 0) -> KalmanRetune:
+    """Tune the switched fixed-lag smoother of ``car`` and ``rebound_compression``.
+
+    The drives are :func:`retune_gains`' (the same seed gives the same drives); the search
+    is Nelder-Mead over ``log(corner_hz), log(level)`` from 1 Hz and ``level = 0.01
+    noise_std^2`` (only ``level / noise_std^2`` shapes the gains), ``budget`` evaluations of
+    the relative squared error in :data:`SCORE_BAND_HZ`; ``noise_std`` and ``lag_s`` fixed.
+    """
+    from road_env.fixed_lag import FixedLagSmoother
+
+    sets = tuning_sets(plant, sensors, fs, drives, noise_std, n_roads, duration, spread, seed)
+    sos, scored = _band_scores(sets, highpass)
+    n_drives = sum(t.shape[0] for _, t, _, _ in scored)
+    noise = float(noise_std)
+    evaluations = 0
+
+    def objective(x: np.ndarray) -> float:
+        nonlocal evaluations
+        evaluations += 1
+        corner, level = (math.exp(v) for v in np.clip(x, -30.0, 30.0))
+        if not corner < 0.25 * fs:
+            return 1e6
+        try:
+            smoother = FixedLagSmoother(car, sensors, fs, corner, level, noise, lag_s,
+                                        rebound_compression=rebound_compression)
+        except ValueError:
+            return 1e6
+        total = 0.0
+        for measured, truth, window, power in scored:
+            recovered = smoother.smooth(measured)
+            band = scipy.signal.sosfiltfilt(sos, recovered, axis=-1)[:, window]
+            total += float(np.sum(np.sum((band - truth) ** 2, axis=-1) / power))
+        value = total / n_drives
+        return min(value, 1e6) if math.isfinite(value) else 1e6
+
+    x0 = np.log([1.0, 0.01 * noise * noise])
+    start_penalty = objective(x0)
+    simplex = np.vstack([x0, x0 + np.array([0.7, 0.0]), x0 + np.array([0.0, 1.5])])
+    result = scipy.optimize.minimize(objective, x0, method="Nelder-Mead",
+                                     options={"maxfev": max(budget - 1, 3),
+                                              "initial_simplex": simplex,
+                                              "xatol": 1e-3, "fatol": 1e-6})
+    best, penalty = (result.x, float(result.fun)) if result.fun < start_penalty else (
+        x0, start_penalty)
+    corner, level = (float(math.exp(v)) for v in best)
+    parameters = np.array([corner, level, noise, float(lag_s)])
+    description = (f"switched fixed-lag smoother tuned for the calibrated car with its damper "
+                   f"asymmetry (rebound/compression {rebound_compression:.4g}): Nelder-Mead "
+                   f"in log(corner_hz, level) from 1 Hz, {0.01 * noise * noise:.3g} m^2/s, "
+                   f"{evaluations} evaluations on the gains' tuning drives (seed {seed}); "
+                   f"noise_std {noise:.3g} m/s^2 (measured), lag {lag_s:g} s; penalty "
+                   f"{start_penalty:.4g} -> {penalty:.4g}")
+    return KalmanRetune(parameters=parameters, rebound_compression=float(rebound_compression),
+                        start_penalty=float(start_penalty), penalty=penalty,
+                        evaluations=evaluations, description=description)
+
+
+def validation_error(gain_file, drives: tuple[Drive, ...]) -> float:
+    """Mean relative RMS error in :data:`SCORE_BAND_HZ` of ``gain_file`` run by the
+    streaming runtime on the measured accelerations of the drives with surveyed profiles
+    (the truth high-passed by the file's high-pass, zero-phase; :data:`SKIP_S` left out at
+    each end); NaN without such drives."""
+    from road_env.runtime import StreamingRecoverer
+
+    fs = gain_file.sample_rate_hz
+    band = scipy.signal.butter(4, list(SCORE_BAND_HZ), "bandpass", fs=fs, output="sos")
+    errors = []
+    for drive in drives:
+        if drive.road is None:
+            continue
+        accel = np.column_stack([drive.channel(name) for name in gain_file.sensor_columns])
+        recoverer = StreamingRecoverer(gain_file)
+        t = np.arange(accel.shape[0]) / fs
+        rows = np.concatenate([recoverer.push(accel, t), recoverer.finish()])
+        skip = round(SKIP_S * fs)
+        window = slice(skip, accel.shape[0] - skip)
+        truth = scipy.signal.sosfiltfilt(band, gain_file.highpass.zero_phase(
+            drive.road - drive.road[0], fs))[window]
+        recovered = scipy.signal.sosfiltfilt(band, rows[:, 1])[window]
+        errors.append(math.sqrt(float(np.sum((recovered - truth) ** 2) / np.sum(truth ** 2))))
+    return float(np.mean(errors)) if errors else math.nan
