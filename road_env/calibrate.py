@@ -47,7 +47,12 @@ blind (default): accelerations and speed alone, under the ISO 8608 road prior (t
 reference (--profile): surveyed profiles identify the car (tyre-force: least squares on
   the tyre force; observer: output error, the car driven over the profile and fitted to
   the measured accelerations, sprung sensor alone or both, then the observer's gains
-  re-tuned for the identified car by Nelder-Mead, --retune-budget evaluations).
+  re-tuned for the identified car by Nelder-Mead, --retune-budget evaluations). From the
+  sprung sensor alone, where the identified damper rebound/compression ratio is
+  significant, the switched fixed-lag smoother that carries it is tuned too
+  (--switched-budget evaluations) and the file is whichever of the two recovers the
+  surveyed drives better through the runtime (a kalman file when the smoother wins; the
+  provenance gives both errors).
 
 input CSV: the runtime's format, header line then one sample per line: time (s, at the
   start gain file's sample rate), sprung_accel and unsprung_accel (m/s^2, each within
@@ -80,6 +85,8 @@ exit status: 0 done; 2 bad arguments, files, gain file or CSV header (a missing 
 #: Largest --budget: each evaluation simulates every drive (about 10 ms for a 12 s drive),
 #: so this is hours already.
 MAX_BUDGET = 100_000
+#: Most evaluations of the switched smoother's tuning (each some 0.1 s: at most minutes).
+MAX_SWITCHED_BUDGET = 1000
 #: The fastest an evaluation of the observer's reference calibration goes, per sample
 #: (measured: 7 us on one core of the 2-core test machine), and the longest run accepted.
 SECONDS_PER_SAMPLE_EVALUATION = 1e-6
@@ -129,6 +136,11 @@ def build_parser() -> argparse.ArgumentParser:
                         metavar="N",
                         help="evaluations of the observer's gain re-tuning after a reference "
                              "calibration (default 150; 0 keeps the start file's gains)")
+    parser.add_argument("--switched-budget", type=bounded_int(0, MAX_SWITCHED_BUDGET),
+                        default=40, metavar="N",
+                        help="evaluations of the switched smoother's tuning after a sprung-only "
+                             "reference calibration that finds the damper asymmetric (default "
+                             f"40, at most {MAX_SWITCHED_BUDGET}; 0 keeps the observer)")
     parser.add_argument("--plot", metavar="FILE.png",
                         help="draw the recovered road's spectrum before and after")
     parser.add_argument("--force", action="store_true",
@@ -358,7 +370,7 @@ def _main(args: argparse.Namespace) -> int:
                 result = calibrate(start, drives, method=args.method,
                                    optimiser=args.optimiser, budget=args.budget,
                                    noise_std=args.noise, retune_budget=args.retune_budget,
-                                   force=args.force)
+                                   switched_budget=args.switched_budget, force=args.force)
             except CalibrationError as exc:
                 raise BadData(str(exc)) from None
             except ValueError as exc:  # (numpy's LinAlgError among them)

@@ -102,11 +102,25 @@ def test_body_sensor_reference_identifies_and_retunes(tmp_path, capsys):
     write_gain_file(start, GainFile.create(THESIS_CAR, "sprung", 347.0, [1287.0], FS))
     cal = tmp_path / "cal.json"
     assert cli.main(["--gains", str(start), "--input", str(drive), "--profile", str(road),
-                     "--output", str(cal), "--retune-budget", "12"]) == 0
+                     "--output", str(cal), "--retune-budget", "12", "--switched-budget",
+                     "0"]) == 0
     err = capsys.readouterr().err
     assert "ks/ms" in err and "identified" in err and "re-tuned" in err
     gain_file = read_gain_file(cal)
+    assert gain_file.method == "observer"
     assert gain_file.sensors == "sprung" and gain_file.G != 347.0
     assert gain_file.car.ks / gain_file.car.ms == pytest.approx(stiff.ks / stiff.ms, rel=0.02)
+    # The car's 3:1 damper is identified: the switched smoother is tuned and validated too.
+    assert cli.main(["--gains", str(start), "--input", str(drive), "--profile", str(road),
+                     "--output", str(cal), "--retune-budget", "12", "--switched-budget",
+                     "12"]) == 0
+    err = capsys.readouterr().err
+    assert "validation: relative RMS error" in err
+    gain_file = read_gain_file(cal)
+    assert gain_file.method == "kalman" and gain_file.sensors == "sprung"
+    assert gain_file.kalman.rebound_compression == pytest.approx(3.0, rel=0.1)
+    assert "switched smoother" in gain_file.provenance.notes
+    assert cli.main(["--gains", str(start), "--input", str(drive), "--profile", str(road),
+                     "--output", str(cal), "--switched-budget", "1001"]) == 2
     assert cli.main(["--gains", str(start), "--input", str(drive), "--profile", str(road),
                      "--output", str(cal), "--retune-budget", "-1"]) == 2
