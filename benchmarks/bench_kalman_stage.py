@@ -2,13 +2,17 @@
 
 Gain files: the thesis car at 1 kHz, default high-pass in linear-phase mode; the observer
 with the body-sensor problem's gains, the kalman file with the parameters
-``compare --method kalman`` tunes (corner 3 Hz, lag 2 s: 2000 samples). Both sensor sets.
+``compare --method kalman`` tunes (corner 3 Hz, lag 2 s: 2000 samples), and the same
+kalman file carrying a 3:1 damper asymmetry (``kalman-switched``: the switched predictor,
+a per-sample loop, :mod:`road_env.switched`). Both sensor sets.
 
 For each: ``StreamingRecoverer.push`` on chunks of ``--chunk`` samples (after a warm-up
 chunk; the whole pipeline, checks and high-pass included) and the stage alone
 (``stage.process``), best of ``--repeats``, in samples/s. The named baseline is the
 observer stage measured in the same run: the kalman lines print their ratio to it.
-Target: the kalman stage streams >= 5 M samples/s chunked (the pipeline too).
+Target: the kalman stage streams >= 5 M samples/s chunked (the pipeline too); the
+switched one is reported against the same baseline (its target is real time, which it
+passes by orders of magnitude).
 
 Then the training penalty per candidate on the comparison's default training drives (16 x
 20 s at 500 Hz, ``optimizers.problem.ProblemSettings``): ``KalmanPenalty.batch`` against
@@ -76,7 +80,7 @@ def main() -> None:
     n = 4 * args.chunk
     road_set = road_env.draw_road_set(np.random.default_rng(0), 1, duration=n / FS, fs=FS)
     print(f"chunks of {args.chunk} samples at {FS:g} Hz, best of {args.repeats}; M samples/s")
-    print(f"  {'sensors':<8} {'structure':<10} {'pipeline':>9} {'stage':>9} "
+    print(f"  {'sensors':<8} {'structure':<15} {'pipeline':>9} {'stage':>9} "
           f"{'pipeline/observer':>18} {'stage/observer':>15}")
     worst = np.inf
     for sensors in ("sprung", "both"):
@@ -86,14 +90,17 @@ def main() -> None:
                                              OBSERVER_GAINS[sensors][0],
                                              OBSERVER_GAINS[sensors][1:], FS),
                  "kalman": GainFile.create_kalman(road_env.THESIS_CAR, sensors, FS,
-                                                  KALMAN_PARAMETERS)}
+                                                  KALMAN_PARAMETERS),
+                 "kalman-switched": GainFile.create_kalman(road_env.THESIS_CAR, sensors, FS,
+                                                           KALMAN_PARAMETERS,
+                                                           rebound_compression=3.0)}
         base = None
         for name, gain_file in files.items():
             pipeline, stage = rates(gain_file, accel, args.chunk, args.repeats)
             base = base or (pipeline, stage)
             ratios = (f"{pipeline / base[0]:18.2f} {stage / base[1]:15.2f}"
-                      if name == "kalman" else f"{'(baseline)':>18} {'':>15}")
-            print(f"  {sensors:<8} {name:<10} {pipeline / 1e6:9.2f} {stage / 1e6:9.2f} {ratios}")
+                      if name != "observer" else f"{'(baseline)':>18} {'':>15}")
+            print(f"  {sensors:<8} {name:<15} {pipeline / 1e6:9.2f} {stage / 1e6:9.2f} {ratios}")
             if name == "kalman":
                 worst = min(worst, pipeline)
     verdict = "meets" if worst >= TARGET else "MISSES"
