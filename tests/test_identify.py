@@ -110,7 +110,9 @@ def test_reference_calibration_of_a_body_sensor_file_identifies_and_retunes():
     plant = NonlinearQuarterCar(car=STIFF, sensors="both")
     drive, _ = drive_of(plant, duration=12.0, noise=0.05)
     start = GainFile.create(THESIS_CAR, "sprung", 347.0, [1287.0], 200.0)
-    result = calibrate(start, [drive], retune_budget=20)
+    # The observer's re-tuning (the switched smoother, which this car's 3:1 damper would
+    # bring in, is tests/test_switched.py's).
+    result = calibrate(start, [drive], retune_budget=20, switched_budget=0)
     car = result.gain_file.car
     assert result.kind == "reference" and result.gain_file.method == "observer"
     assert car.ms == THESIS_CAR.ms
