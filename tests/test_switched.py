@@ -184,3 +184,22 @@ def test_calibrate_writes_the_switched_smoother_when_it_wins():
         rows = run(gain_file, test_accel[:1].T.copy(), times, [])
         errors[name] = band_error(rows[:, 1], test_road)
     assert errors["kalman"] < 0.8 * errors["observer"], errors
+
+
+def test_the_stage_s_block_and_sample_paths_are_the_offline_smoother(drive):
+    from road_env.runtime.stages import build_stage
+
+    accel = drive[1][:1, :500].T.copy()
+    lag = SWITCHED.kalman.lag_samples
+    block = build_stage(SWITCHED, SWITCHED.parameters)
+    single = build_stage(SWITCHED, SWITCHED.parameters)
+    last = accel[-1].tolist()
+    out_block = np.concatenate([block.process(accel[:123]), block.process(accel[123:]),
+                                block.flush(last)])
+    out_single = np.concatenate([[single.step(row) for row in accel.tolist()],
+                                 single.flush(last)])
+    want = SWITCHED.kalman.smooth(accel.T)
+    assert np.max(np.abs(want)) > 1e-3
+    np.testing.assert_array_equal(out_block[:lag], 0.0)
+    np.testing.assert_allclose(out_block[lag:], want, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(out_single, out_block, rtol=0, atol=1e-13)
