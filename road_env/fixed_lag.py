@@ -260,16 +260,14 @@ class FixedLagSmoother:
         return e, road
 
     def _switched_innovations(self, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`innovations` of the switched predictor (one per-sample loop per signal)."""
+        """:meth:`innovations` of the switched predictor (a per-sample loop)."""
         a, b, h = self.switched_predictor
         lead = measured.shape[:-2]
         flat = measured.reshape((-1, *measured.shape[-2:]))
-        e = np.empty_like(flat)
-        road = np.empty((flat.shape[0], flat.shape[-1]))
-        for i, signal in enumerate(flat):
-            innovations, road[i], _ = run_switched(a, b, h, signal.T, np.zeros(a.shape[1]))
-            e[i] = innovations.T
-        return e.reshape(measured.shape), road.reshape(lead + measured.shape[-1:])
+        e, road, _ = run_switched(a, b, h, flat.transpose(0, 2, 1),
+                                  np.zeros((flat.shape[0], a.shape[1])))
+        return (e.transpose(0, 2, 1).reshape(measured.shape),
+                road.reshape(lead + measured.shape[-1:]))
 
     def smooth(self, measured: np.ndarray) -> np.ndarray:
         """Fixed-lag road estimates ``zr_{j|min(j+L, N-1)}``, ``(..., n_samples)`` m.

@@ -12,13 +12,15 @@ import sysconfig
 
 import pytest
 
-from road_env import csv_format, interleaved
+from road_env import csv_format, interleaved, switched
 from road_env.plants import nonlinear_quarter_car
 
 
 @pytest.mark.parametrize("module, built, fallback", [
     ("road_env._recursion", interleaved.AVAILABLE, "the numpy block recursion, 2.5x slower"),
     ("road_env._quarter_car", nonlinear_quarter_car.COMPILED, "the Python RK4, 150x slower"),
+    ("road_env._quarter_car (switched)", switched.COMPILED,
+     "the switched predictor in Python, 600x slower"),
     ("road_env._csvformat", csv_format.AVAILABLE, "the % formatting, 10x slower")])
 def test_the_extension_is_built_where_a_compiler_is(module, built, fallback):
     if os.environ.get("ROAD_ENV_NO_COMPILER") == "1":

@@ -76,8 +76,16 @@ def test_compiled_and_python_loops_agree(drive):
     a, b, h = SWITCHED.kalman.switched_predictor
     y = drive[1][:1, :800].T
     fast = switched.run_switched(a, b, h, y, np.zeros(5), compiled=True)
-    slow = switched.run_switched(a, b, h, y, np.zeros(5), compiled=False)
+    slow = switched.run_switched(a, b, h, y, np.zeros(5), compiled=False)  # Python floats
     assert not np.array_equal(a[0], a[1])
+    for one, other in zip(fast, slow, strict=True):
+        np.testing.assert_allclose(one, other, rtol=0, atol=1e-12 * np.max(np.abs(other)))
+    # Many signals: the numpy loop over all of them at once, from several states.
+    many = np.stack([y * scale for scale in (1.0, -0.5, 2.0, 0.1, 3.0)])
+    states = np.random.default_rng(0).normal(scale=1e-3, size=(5, 5))
+    fast = switched.run_switched(a, b, h, many, states, compiled=True)
+    slow = switched.run_switched(a, b, h, many, states, compiled=False)
+    assert many.shape[0] >= switched.PYTHON_SIGNALS
     for one, other in zip(fast, slow, strict=True):
         np.testing.assert_allclose(one, other, rtol=0, atol=1e-12 * np.max(np.abs(other)))
 
