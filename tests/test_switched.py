@@ -192,6 +192,11 @@ def test_calibrate_writes_the_switched_smoother_when_it_wins():
         rows = run(gain_file, test_accel[:1].T.copy(), times, [])
         errors[name] = band_error(rows[:, 1], test_road)
     assert errors["kalman"] < 0.8 * errors["observer"], errors
+    # A causal START (no latency) keeps the observer: the smoother's lag would add one.
+    causal = GainFile.create(CAR, "sprung", 347.0, [1287.0], FS, mode="causal")
+    kept = calibrate(causal, [Drive(accel[:1], FS, "sprung", 15.0, road, name="s")],
+                     retune_budget=10, switched_budget=10)
+    assert kept.method == "observer" and kept.gain_file.filter.latency_samples == 0
 
 
 def test_the_stage_s_block_and_sample_paths_are_the_offline_smoother(drive):

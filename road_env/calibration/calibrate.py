@@ -220,9 +220,8 @@ def _best_of_switched(observer_file: GainFile, identification, car: QuarterCar,
     file, the one with the smaller runtime error on the surveyed drives (and its method)."""
     fs = observer_file.sample_rate_hz
     ratio = identification.rebound_compression
-    lag_s = 1.0
-    if observer_file.filter.mode == "linear-phase":  # the lag inside the high-pass's wait
-        lag_s = min(lag_s, (observer_file.filter.latency_samples - 1) / fs)
+    # The lag inside the linear-phase high-pass's wait: no latency added.
+    lag_s = min(1.0, (observer_file.filter.latency_samples - 1) / fs)
     tuned = retune_switched_kalman(car, identification.plant(car.ms, "sprung"), "sprung",
                                    ratio, fs, highpass=observer_file.highpass, drives=drives,
                                    noise_std=noise, lag_s=lag_s, budget=budget, seed=seed)
@@ -231,9 +230,7 @@ def _best_of_switched(observer_file: GainFile, identification, car: QuarterCar,
         kalman_file = GainFile.create_kalman(
             car, "sprung", fs, tuned.parameters, highpass=observer_file.highpass,
             mode=observer_file.filter.mode,
-            latency_samples=(observer_file.filter.latency_samples
-                             if observer_file.filter.mode == "linear-phase" else None),
-            rebound_compression=ratio)
+            latency_samples=observer_file.filter.latency_samples, rebound_compression=ratio)
     except ValueError as error:
         extra["validation"] = f"the switched smoother cannot run ({error}): observer kept"
         return observer_file, "observer"
@@ -280,8 +277,8 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         file's gains.
     switched_budget : int
         Penalty evaluations of the switched smoother's tuning (sprung-only reference
-        calibrations with a significant damper asymmetry, :data:`ASYMMETRY_MIN`); 0 never
-        tries it.
+        calibrations of a linear-phase START with a significant damper asymmetry,
+        :data:`ASYMMETRY_MIN`); 0 never tries it.
     force : bool
         Return the calibration even where the data cannot support it
         (:mod:`road_env.calibration.reliability`), marked UNRELIABLE in its provenance;
@@ -405,8 +402,11 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
             raise CalibrationError(f"the start gains are unstable on the calibrated car "
                                    f"({error}); tune gains for it") from None
 
+        # A causal START promises no latency: the smoother's lag would add one, so only a
+        # linear-phase START (whose wait holds the lag) tries it.
         if (reference and start.sensors == "sprung" and switched_budget > 0
-                and retune_budget > 0 and _asymmetric(identification)):
+                and retune_budget > 0 and start.filter.mode == "linear-phase"
+                and _asymmetric(identification)):
             gain_file, method = _best_of_switched(
                 gain_file, identification, car, drives, noise, switched_budget, seed, extra)
 
