@@ -9,7 +9,10 @@
   (blind), :func:`reference_tyre_ratios` and :func:`identify_car` (reference: output
   error against surveyed profiles; :func:`reference_observer_ratios` is the older
   optimiser search of the observer's car with fixed gains);
-* :func:`retune_gains` -- the observer's gains re-tuned for a calibrated car.
+* :func:`retune_gains` -- the observer's gains re-tuned for a calibrated car;
+  :func:`retune_switched_kalman` -- the switched fixed-lag smoother (the damper's
+  asymmetry carried) tuned for it; :func:`validation_error` -- a gain file's runtime error
+  on the surveyed drives.
 
 The command line is ``python -m road_env.calibrate``.
 """
@@ -32,7 +35,13 @@ from road_env.calibration.reference import (
            reference_observer_ratios,
            reference_tyre_ratios,
 )
-from road_env.calibration.retune import GainRetune, retune_gains
+from road_env.calibration.retune import (
+           GainRetune,
+           KalmanRetune,
+           retune_gains,
+           retune_switched_kalman,
+           validation_error,
+)
 
 __all__ = [
            "Calibration",
@@ -41,6 +50,7 @@ __all__ = [
            "CarRatioBounds",
            "Drive",
            "GainRetune",
+           "KalmanRetune",
            "ObserverReferenceFit",
            "ReferenceFit",
            "SpectralFit",
@@ -55,4 +65,6 @@ __all__ = [
            "reference_observer_ratios",
            "reference_tyre_ratios",
            "retune_gains",
+           "retune_switched_kalman",
+           "validation_error",
 ]
