@@ -15,7 +15,9 @@ a line spectrum. It needs drives at speeds at least :data:`MIN_SPEED_RATIO` apar
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import scipy.optimize
@@ -23,7 +25,8 @@ import scipy.optimize
 from road_env.calibration.blind import _DriveSpectrum
 from road_env.calibration.drives import MIN_BLIND_DURATION_S, CalibrationError, Drive, check_drives
 
-__all__ = ["MIN_SPEED_RATIO", "SpeedFit", "fit_tyre_ratios_across_speeds", "speed_diverse"]
+__all__ = ["MIN_SPEED_RATIO", "SpeedFit", "SpeedSpectrum", "fit_speed_spectra",
+           "fit_tyre_ratios_across_speeds", "speed_diverse"]
 
 #: Fastest over slowest speed needed for the criterion.
 MIN_SPEED_RATIO = 1.3
@@ -52,6 +55,43 @@ class SpeedFit:
     speeds: tuple[float, ...]
 
 
+class SpeedSpectrum(Protocol):
+    """What :func:`fit_speed_spectra` needs of one speed: a drive's whole record
+    (:func:`fit_tyre_ratios_across_speeds`) or a speed bin's averaged windows
+    (:mod:`road_env.calibration.fleet`).
+
+    ``power(a, b)`` is the recovered road's periodogram ``|Z + a S + b U|^2`` (mean per
+    window) at ``frequencies`` (Hz), ``noise(a, b)`` the accelerometer noise's expected
+    share of it, ``scale`` turns it into a one-sided PSD (m^2/Hz), ``band`` is where the
+    road prior holds (Hz), ``averages`` the periodograms averaged (1 for a whole record).
+    """
+
+    speed: float
+    frequencies: np.ndarray
+    band: tuple[float, float]
+    scale: float
+    averages: float
+
+    def power(self, a: float, b: float) -> np.ndarray: ...
+
+    def noise(self, a: float, b: float) -> np.ndarray: ...
+
+
+class _WholeRecord:
+    """A drive's :class:`~road_env.calibration.blind._DriveSpectrum` as a
+    :class:`SpeedSpectrum`."""
+
+    averages = 1.0
+
+    def __init__(self, part: _DriveSpectrum, speed: float) -> None:
+        self.speed = float(speed)
+        self.frequencies = part.spectra.frequencies
+        self.band = part.band
+        self.scale = part.scale
+        self.power = part.power
+        self.noise = part.noise
+
+
 def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
                                   start: tuple[float, float], *,
                                   noise_std: float | None = None) -> SpeedFit:
@@ -68,17 +108,62 @@ def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
     if not speed_diverse(drives):
         raise CalibrationError(f"the speed criterion needs drives at speeds at least "
                                f"{MIN_SPEED_RATIO:g} times apart")
-    parts = [_DriveSpectrum(drive, noise_std) for drive in drives]
+    return fit_speed_spectra([_WholeRecord(_DriveSpectrum(drive, noise_std), drive.speed)
+                              for drive in drives], start)
+
+
+def _level_projection(cover: np.ndarray, weights: np.ndarray, shared: np.ndarray,
+                      log_n: np.ndarray, slopes: bool) -> np.ndarray:
+    """Orthonormal basis (cells x p) of the weighted design ``m_n + c_d (+ s_d log n)``
+    over the covered cells (row-major): a mean per spatial bin, and a level (and a slope)
+    per speed but the first."""
+    rows, cols = np.nonzero(cover)
+    bins = np.flatnonzero(shared)
+    column = {n: k for k, n in enumerate(bins)}
+    n_groups = cover.shape[0]
+    per_group = 2 if slopes else 1
+    design = np.zeros((rows.size, bins.size + per_group * (n_groups - 1)))
+    design[np.arange(rows.size), [column[c] for c in cols]] = 1.0
+    level = np.flatnonzero(rows > 0)
+    first = bins.size + per_group * (rows[level] - 1)
+    design[level, first] = 1.0
+    if slopes:
+        design[level, first + 1] = log_n[cols[level]] - np.mean(log_n)
+    design *= weights[cover][:, None]
+    u, singular, _ = np.linalg.svd(design, full_matrices=False)
+    return u[:, singular > singular[0] * 1e-10]
+
+
+def fit_speed_spectra(spectra: Sequence[SpeedSpectrum], start: tuple[float, float], *,
+                      free_levels: bool = False, free_slopes: bool = False) -> SpeedFit:
+    """The speed criterion on spectra at several speeds: ``(a, b)`` that make the binned
+    log spatial spectra ``G(n) = v P(n v)`` agree about their across-speed mean (weighted
+    by the periodogram values in each bin).
+
+    Parameters
+    ----------
+    spectra : sequence of SpeedSpectrum
+        One per speed (a drive, or a speed bin of many windows).
+    start : (float, float)
+        Starting ``(a, b)``, s^2.
+    free_levels : bool
+        Give each speed its own log level (the mean of the others' is matched in shape
+        only): for speed bins that see different roads, rougher or smoother.
+    free_slopes : bool
+        With ``free_levels``, a log slope per speed too (roads of another waviness).
+    """
+    parts = list(spectra)
+    speeds = [part.speed for part in parts]
     tops = [min(part.band[1], TOP_HZ) for part in parts]
-    low = min(part.band[0] / drive.speed for part, drive in zip(parts, drives, strict=True))
-    high = max(top / drive.speed for top, drive in zip(tops, drives, strict=True))
+    low = min(part.band[0] / part.speed for part in parts)
+    high = max(top / part.speed for top, part in zip(tops, parts, strict=True))
     edges = np.geomspace(low, high, max(4, int(BINS_PER_DECADE * math.log10(high / low))) + 1)
     n_bins = edges.size - 1
     index, used = [], []
-    for part, drive, top in zip(parts, drives, tops, strict=True):
-        freqs = part.spectra.frequencies
-        k = np.searchsorted(edges, freqs / drive.speed) - 1
-        ok = (k >= 0) & (k < n_bins) & (freqs <= top)
+    for part, top in zip(parts, tops, strict=True):
+        freqs = part.frequencies
+        k = np.searchsorted(edges, freqs / part.speed) - 1
+        ok = (k >= 0) & (k < n_bins) & (freqs <= top) & (freqs >= part.band[0])
         index.append(k[ok])
         used.append(ok)
     counts = np.array([np.bincount(k, minlength=n_bins) for k in index], dtype=float)
@@ -87,20 +172,28 @@ def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
 
     def logs(a: float, b: float) -> np.ndarray:
         out = np.zeros(counts.shape)
-        for row, (part, drive, k, ok) in enumerate(zip(parts, drives, index, used,
-                                                       strict=True)):
+        for row, (part, k, ok) in enumerate(zip(parts, index, used, strict=True)):
             power = part.power(a, b)
             clean = np.maximum(power - part.noise(a, b), 1e-3 * power)[ok]
             sums = np.bincount(k, weights=clean, minlength=n_bins)
             with np.errstate(divide="ignore", invalid="ignore"):
-                out[row] = np.log(sums / counts[row] * drive.speed / part.scale)
+                out[row] = np.log(sums / counts[row] * part.speed / part.scale)
         return out
 
     cover = (counts > 0) & shared[None, :]
-    weights = np.sqrt(counts)
+    averages = np.array([float(part.averages) for part in parts])
+    weights = np.sqrt(counts * averages[:, None])
+    log_n = np.log(np.sqrt(edges[:-1] * edges[1:]))
+    basis = (_level_projection(cover, weights, shared, log_n, free_slopes) if free_levels
+             else None)
 
     def residuals(theta: np.ndarray) -> np.ndarray:
         values = logs(a0 * math.exp(theta[0]), b0 * math.exp(theta[1]))
+        if basis is not None:
+            y = values[cover] * weights[cover]
+            out = np.zeros(counts.shape)
+            out[cover] = y - basis @ (basis.T @ y)
+            return out.ravel()
         values = np.where(cover, values, 0.0)
         mean = np.sum(values * counts * cover, axis=0) / np.maximum(
             np.sum(counts * cover, axis=0), 1.0)
@@ -110,10 +203,11 @@ def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
                                             x_scale=np.array([0.1, 0.1]))
     jac = solution.jac
     n_used = int(cover.sum())
-    dof = max(n_used - 2 - int(shared.sum()), 1)  # the bin means are fitted too
+    fitted_means = int(shared.sum()) if basis is None else basis.shape[1]
+    dof = max(n_used - 2 - fitted_means, 1)  # the bin means (and levels) are fitted too
     cov = float(solution.fun @ solution.fun) / dof * np.linalg.pinv(jac.T @ jac)
     a, b = a0 * math.exp(solution.x[0]), b0 * math.exp(solution.x[1])
     fitted = solution.fun.reshape(counts.shape)[cover] / weights[cover]
     return SpeedFit(a=a, b=b, a_std=a * math.sqrt(cov[0, 0]), b_std=b * math.sqrt(cov[1, 1]),
                     residual_db=10.0 / math.log(10.0) * float(np.sqrt(np.mean(fitted ** 2))),
-                    speeds=tuple(float(d.speed) for d in drives))
+                    speeds=tuple(float(v) for v in speeds))
