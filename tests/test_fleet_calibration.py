@@ -1,0 +1,150 @@
+"""Blind calibration from many drives: the streamed accumulator and its joint fit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from road_env import iso8608_profile
+from road_env.calibration import CalibrationError
+from road_env.calibration.fleet import SpectralAccumulator, fit_fleet
+from road_env.plants import LinearQuarterCar
+from road_env.vehicle import THESIS_CAR, QuarterCar
+
+FS = 200.0
+CAR = QuarterCar(ms=430.0, mu=56.0, ks=24000.0, cs=1500.0, kt=165000.0)
+START = (THESIS_CAR.ms / THESIS_CAR.kt, THESIS_CAR.mu / THESIS_CAR.kt)
+MU_MS = THESIS_CAR.mu / THESIS_CAR.ms
+
+
+def accumulator(**options) -> SpectralAccumulator:
+    return SpectralAccumulator(FS, START, MU_MS, window_s=options.pop("window_s", 4.0),
+                               **options)
+
+
+def noise_drive(rng: np.random.Generator, seconds: float, speed: float = 12.0
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Any signals: the accumulator's bookkeeping does not care what they are."""
+    n = round(seconds * FS)
+    return rng.standard_normal((2, n)), speed * (1.0 + 0.01 * np.sin(np.arange(n) / FS))
+
+
+def test_any_chunking_gives_the_same_state():
+    accel, speed = noise_drive(np.random.default_rng(0), 30.0)
+    whole = accumulator()
+    whole.push(accel, speed)
+    chunked = accumulator()
+    cuts = np.sort(np.random.default_rng(1).integers(0, accel.shape[1], 40))
+    for piece_a, piece_v in zip(np.split(accel, cuts, axis=1), np.split(speed, cuts),
+                                strict=True):
+        chunked.push(piece_a, piece_v)
+    assert whole.counts == chunked.counts and whole.counts["kept"] >= 10
+    for key, value in whole.state().items():
+        np.testing.assert_allclose(chunked.state()[key], value, rtol=1e-12, atol=0)
+
+
+def test_merge_is_the_state_of_both_streams():
+    rng = np.random.default_rng(2)
+    drives = [noise_drive(rng, 20.0, speed) for speed in (8.0, 12.0, 20.0)]
+    one = accumulator()
+    for k, (accel, speed) in enumerate(drives):
+        one.push(accel, speed, name=f"drive {k}")
+        one.end_drive()
+    parts = [accumulator() for _ in drives]
+    for k, (part, (accel, speed)) in enumerate(zip(parts, drives, strict=True)):
+        part.push(accel, speed, name=f"drive {k}")
+        part.end_drive()
+    merged = parts[2].merge(parts[0]).merge(parts[1])  # in any order
+    assert merged.counts == one.counts and merged.counts["drives"] == 3
+    for key, value in one.state().items():
+        np.testing.assert_allclose(merged.state()[key], value, rtol=1e-12, atol=1e-300)
+
+
+def test_state_does_not_grow_with_the_hours():
+    rng = np.random.default_rng(3)
+    short, long = accumulator(), accumulator()
+    accel, speed = noise_drive(rng, 40.0)
+    short.push(accel, speed)
+    for _ in range(5):
+        long.push(accel, speed)
+    assert long.counts["kept"] > 4 * short.counts["kept"]
+    assert long.state_nbytes == short.state_nbytes
+    assert long._buffer.shape[1] < long.length  # only the pending part of a window
+
+
+def test_windows_with_a_varying_speed_or_a_lift_off_are_dropped():
+    rng = np.random.default_rng(4)
+    acc = accumulator()
+    n = round(8.0 * FS)
+    acc.push(0.1 * rng.standard_normal((2, n)), np.linspace(10.0, 14.0, n))  # 40 % ramp
+    flying = 0.1 * rng.standard_normal((2, n))
+    flying[:, 300:320] = -(1.0 + MU_MS) * 9.81 / (1.0 + MU_MS)  # contact force zero
+    acc.push(flying, 12.0)
+    shares = acc.shares()
+    assert acc.counts["speed"] >= 2 and acc.counts["airborne"] >= 1
+    assert shares["kept"] < 1.0 and 0 < shares["airborne_samples"] < 0.05
+
+
+@pytest.mark.parametrize("accel, speed, match", [
+    (np.full((2, 100), np.nan), 10.0, "not finite"),
+    (np.zeros((2, 100)), -5.0, "positive"),
+    (np.zeros((3, 100)), 10.0, r"shape \(2, n_samples\)"),
+    (np.zeros((2, 100)), np.ones(99), "one per sample"),
+])
+def test_bad_input_is_named(accel, speed, match):
+    with pytest.raises(ValueError, match=match):
+        accumulator().push(accel, speed, name="drive.csv")
+
+
+def test_accumulators_of_other_rates_do_not_merge():
+    other = SpectralAccumulator(2 * FS, START, MU_MS, window_s=4.0)
+    with pytest.raises(ValueError, match="different settings"):
+        accumulator().merge(other)
+
+
+def test_too_little_driving_is_refused():
+    acc = accumulator()
+    acc.push(*noise_drive(np.random.default_rng(5), 5.0))
+    with pytest.raises(CalibrationError, match="too little usable driving"):
+        fit_fleet(acc, START)
+
+
+def drives_of(car: QuarterCar, speeds, seconds: float, seed: int):
+    """A car's drives at ``speeds`` over one ISO C road (exact linear plant, noise)."""
+    rng = np.random.default_rng(seed)
+    profile = iso8608_profile(rng, "C", 6000.0, 0.02)
+    plant = LinearQuarterCar(car, "both")
+    for speed in speeds:
+        n = round(seconds * FS)
+        x = rng.uniform(0.0, 2000.0) + speed * np.arange(n) / FS
+        road = np.interp(x, profile.distance, profile.elevation)
+        yield plant.measure(road - road[0], FS) + 0.05 * rng.standard_normal((2, n)), speed
+
+
+@pytest.fixture(scope="module")
+def fleet_fit():
+    acc = SpectralAccumulator(FS, START, MU_MS)
+    for k, (accel, speed) in enumerate(drives_of(CAR, (8.0, 11.0, 15.0, 20.0, 26.0),
+                                                 96.0, 6)):
+        acc.push(accel, speed, name=f"drive {k}")
+        acc.end_drive()
+    return fit_fleet(acc, START)
+
+
+def test_known_car_from_drives_at_several_speeds(fleet_fit):
+    a, b = CAR.ms / CAR.kt, CAR.mu / CAR.kt - 1.0 / (12.0 * FS * FS)
+    assert fleet_fit.method == "speed criterion" and len(fleet_fit.speeds) == 5
+    assert abs(fleet_fit.a - a) < 2.5 * fleet_fit.a_std and abs(fleet_fit.a / a - 1) < 0.06
+    assert abs(fleet_fit.b - b) < 2.5 * fleet_fit.b_std and abs(fleet_fit.b / b - 1) < 0.06
+    # 28 % off at the start: the fit moved, and says how well it knows.
+    assert abs(START[0] / a - 1) > 0.25 and 0 < fleet_fit.a_std < 0.05 * a
+    assert fleet_fit.suspension.ks_per_ms == pytest.approx(CAR.ks / CAR.ms, rel=0.05)
+
+
+def test_one_speed_takes_the_power_law_prior():
+    acc = SpectralAccumulator(FS, START, MU_MS)
+    for accel, speed in drives_of(CAR, (15.0,), 96.0, 7):
+        acc.push(accel, speed)
+    fit = fit_fleet(acc, START, modes_hz=CAR.undamped_natural_frequencies())
+    assert fit.method == "power law" and fit.spectrum is not None
+    assert fit.a == pytest.approx(CAR.ms / CAR.kt, rel=0.1)
