@@ -8,6 +8,8 @@ car (:func:`road_env.calibration.calibrate`) and writes the calibrated gain file
 from __future__ import annotations
 
 import argparse
+import glob
+import os
 import re
 import sys
 from dataclasses import replace
@@ -16,10 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from road_env.calibration import CalibrationError, Drive, calibrate
+from road_env.calibration.fleet import SpectralAccumulator, calibrate_fleet
 from road_env.calibration.quality import fit_problems
 from road_env.cli_support import (
     MAX_INPUT_BYTES,
+    MAX_LINE_CHARS,
     MAX_SPEED,
+    MAX_SPEED_STEP,
     Columns,
     DataError,
     StagedFiles,
@@ -29,7 +34,11 @@ from road_env.cli_support import (
     check_input_size,
     check_output_file,
     check_speed,
+    open_text,
+    parse_block,
+    read_blocks,
     read_csv,
+    read_header,
     refuse_overwrite,
     run_cli,
     same_file,
@@ -53,7 +62,15 @@ input CSV: the runtime's format, header line then one sample per line: time (s, 
   start gain file's sample rate), sprung_accel and unsprung_accel (m/s^2, each within
   +-1000 and not constant), and speed (m/s, every sample within 0..400, no jump over
   10 m/s between samples, within 30 % of its mean: one drive at one speed) as a column or
-  --speed. Several --input files calibrate jointly.
+  --speed. Several --input files calibrate jointly; an --input with * ? or [ that names
+  no file is a pattern (quoted, so the shell leaves it), its matches taken in order.
+
+many drives (--fleet): every --input is read in blocks and streamed through spectra per
+  speed bin (road_env.calibration.fleet: memory bounded whatever the hours; the speed may
+  vary within a drive, windows whose speed varies by over 5 %, with the tyre off the road
+  or with a road event are left out and counted); blind only (no --profile, no --plot);
+  from speed bins 1.3x apart, the speed criterion, else the power-law prior and its
+  refusal. Progress per file on stderr.
 profile CSV: header time,road (s, m), the input's time base, every sample of it; one
   --profile per --input.
 
@@ -136,6 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "calibration or the fit check refuses it (worse than its start, "
                              "or a poor fit): exit 3 otherwise; marked UNRELIABLE in its "
                              "provenance")
+    parser.add_argument("--fleet", action="store_true",
+                        help="many drives: stream every --input through spectra per speed "
+                             "bin (bounded memory, the speed may vary within a drive)")
     parser.add_argument("--quiet", action="store_true", help="no progress or summary")
     return parser
 
@@ -343,7 +363,25 @@ def main(argv: list[str] | None = None) -> int:
     return run_cli(build_parser(), argv, _main)
 
 
+def _expand_inputs(args: argparse.Namespace) -> None:
+    """Each --input that is no file but holds ``*``, ``?`` or ``[``: its matches, sorted;
+    a pattern matching nothing is refused (exit 2)."""
+    paths = []
+    for path in args.input:
+        if not os.path.lexists(path) and glob.has_magic(path):
+            found = sorted(p for p in glob.glob(path) if os.path.isfile(p))
+            if not found:
+                raise UsageError(f"--input {path}: the pattern matches no file")
+            paths += found
+        else:
+            paths.append(path)
+    args.input = paths
+
+
 def _main(args: argparse.Namespace) -> int:
+    _expand_inputs(args)
+    if args.fleet:
+        return _fleet_main(args)
     _check_arguments(args)
     # Errors are reported after the progress lines, as the last line on stderr.
     with Progress(3.0, label="calibrate", quiet=args.quiet) as progress, StagedFiles() as staged:
@@ -382,6 +420,167 @@ def _main(args: argparse.Namespace) -> int:
             say(line)
         if quality.problems:
             say(f"warning: written with --force: {'; '.join(quality.problems)}")
+    return 0
+
+
+# -- many drives -----------------------------------------------------------------------------
+#: Rows read and parsed at a time (the runtime's CSV path reads in such blocks).
+FLEET_BLOCK_ROWS = 65536
+
+
+def _check_fleet_arguments(args: argparse.Namespace) -> list[int]:
+    """The arguments of --fleet, before anything is read: no --profile, no --plot, no input
+    twice or an output; the inputs' sizes (for the progress)."""
+    if args.profile:
+        raise UsageError("--profile: a reference calibration reads whole drives; --fleet is "
+                         "blind (leave out --fleet, or --profile)")
+    if args.plot:
+        raise UsageError("--plot: not available with --fleet (the spectra are per speed "
+                         "bin, not per drive)")
+    reads = [("--gains", args.gains), *[("--input", p) for p in args.input]]
+    sizes = []
+    for k, (flag, path) in enumerate(reads[1:], start=1):
+        try:
+            sizes.append(os.stat(path).st_size if path != "-" else 0)
+        except OSError as exc:
+            raise UsageError(f"{flag} {path}: cannot open: {exc.strerror}") from None
+        for other_flag, other in reads[k + 1:]:
+            if same_file(path, other):
+                raise UsageError(f"{flag} {path} and {other_flag} {other} are the same file: "
+                                 "a drive counts once")
+    refuse_overwrite([("--output", args.output)], reads)
+    check_output_file("--output", args.output)
+    return sizes
+
+
+def _stream_drive(path: str, accumulator: SpectralAccumulator, default_speed: float | None,
+                  stage) -> int:
+    """One drive CSV read in blocks into ``accumulator``, checked as it goes (the time step
+    at the accumulator's rate, the accelerometers' bound, the speed sample by sample);
+    the rows read."""
+    fs = accumulator.fs
+    name = path
+    source = open_text(path, "--input")
+    try:
+        header, index = read_header(source, name, ["time", "sprung_accel", "unsprung_accel"],
+                                    ["speed"])
+        names = list(index)
+        columns = [index[c] for c in names]
+        if "speed" not in index and default_speed is None:
+            raise BadData(f"{name}: no speed: the blind calibration needs the speed (give a "
+                          "speed column or --speed)")
+        line = 2
+        rows = 0
+        last_time = last_speed = None
+        low = np.full(2, np.inf)
+        high = np.full(2, -np.inf)
+        for lines in read_blocks(source, FLEET_BLOCK_ROWS, MAX_LINE_CHARS, name):
+            values, numbers, problems = parse_block(lines, columns, len(header), line, True,
+                                                    names)
+            line += len(lines)
+            if problems:
+                first = min(problems)
+                raise BadData(f"{name}: line {first}: {problems[first]}")
+            if not values.shape[0]:
+                continue
+            bad = ~np.isfinite(values)
+            if bad.any():
+                row, column = np.argwhere(bad)[0]
+                raise BadData(f"{name}: line {int(numbers[row])}: {names[column]} is "
+                              f"{float(values[row, column])!r}: not a finite number")
+            time = values[:, 0]
+            steps = np.diff(time if last_time is None else np.r_[last_time, time])
+            off = np.flatnonzero(~(np.abs(steps * fs - 1.0) <= 0.01))
+            if off.size:
+                k = int(off[0]) + (1 if last_time is None else 0)
+                raise BadData(f"{name}: line {int(numbers[k])}: time: time step "
+                              f"{steps[off[0]]:.6g} s; the start gain file runs at {fs:g} Hz "
+                              f"(step {1 / fs:.6g} s)")
+            accel = values[:, 1:3].T
+            beyond = np.argwhere(np.abs(accel) > MAX_ACCEL)
+            if beyond.size:
+                channel, row = beyond[0]
+                raise BadData(f"{name}: line {int(numbers[row])}: {names[1 + channel]} is "
+                              f"{accel[channel, row]:g} m/s^2, beyond the physical bound of "
+                              f"+-{MAX_ACCEL:g}")
+            low = np.minimum(low, accel.min(axis=1))
+            high = np.maximum(high, accel.max(axis=1))
+            if "speed" in index:
+                speed = values[:, names.index("speed")]
+                out = np.flatnonzero(~((speed > 0) & (speed <= MAX_SPEED)))
+                if out.size:
+                    k = int(out[0])
+                    raise BadData(f"{name}: line {int(numbers[k])}: speed is "
+                                  f"{float(speed[k])!r} m/s, outside 0..{MAX_SPEED:g} (the "
+                                  "vehicle must be moving)")
+                jumps = np.abs(np.diff(speed if last_speed is None else np.r_[last_speed,
+                                                                               speed]))
+                far = np.flatnonzero(jumps > MAX_SPEED_STEP)
+                if far.size:
+                    k = int(far[0]) + (1 if last_speed is None else 0)
+                    before = speed[k - 1] if k > 0 else last_speed
+                    raise BadData(f"{name}: line {int(numbers[k])}: speed jumps from "
+                                  f"{float(before):g} to {float(speed[k]):g} m/s in one "
+                                  f"sample (more than {MAX_SPEED_STEP:g} m/s): a glitch")
+                last_speed = float(speed[-1])
+            else:
+                speed = float(default_speed)
+            last_time = float(time[-1])
+            accumulator.push(accel, speed, name=Path(path).name)
+            rows += values.shape[0]
+            stage.status(f"{Path(path).name}: {rows / fs / 60:.1f} min read")
+        if rows == 0:
+            raise BadData(f"{name}: no data lines after the header")
+        dead = np.flatnonzero(high - low == 0)
+        if dead.size:
+            column = names[1 + int(dead[0])]
+            raise BadData(f"{name}: {column}: every sample is {low[dead[0]]:g} m/s^2: a dead or "
+                          "disconnected accelerometer")
+    except UnicodeDecodeError as exc:
+        raise BadData(f"{name}: bytes that are not UTF-8 ({exc.reason})") from None
+    finally:
+        if source is not sys.stdin:
+            source.close()
+    accumulator.end_drive()
+    return rows
+
+
+def _fleet_main(args: argparse.Namespace) -> int:
+    sizes = _check_fleet_arguments(args)
+    total = max(float(sum(sizes)), 1.0)
+    with Progress(total * 1.1, label="calibrate --fleet", quiet=args.quiet) as progress, \
+            StagedFiles() as staged:
+        start = _read_start(args.gains)
+        car = start.car
+        accumulator = SpectralAccumulator(start.sample_rate_hz,
+                                          (car.ms / car.kt, car.mu / car.kt),
+                                          car.mu / car.ms, noise_std=args.noise)
+        for path, size in zip(args.input, sizes, strict=True):
+            with progress.stage(f"read {path}", cost=max(float(size), 1.0)) as stage:
+                rows = _stream_drive(path, accumulator, args.speed, stage)
+                stage.done(f"{path}: {rows / start.sample_rate_hz / 60:.3g} min; "
+                           f"{accumulator.counts['kept']} windows kept so far")
+        with progress.stage("fit", cost=total * 0.1) as stage:
+            try:
+                result = calibrate_fleet(start, accumulator, method=args.method,
+                                         noise_std=args.noise, force=args.force)
+            except CalibrationError as exc:
+                raise BadData(str(exc)) from None
+            except ValueError as exc:
+                raise BadData(f"the data cannot support a calibration ({exc}): are the two "
+                              "accelerometers distinct channels of one drive?") from None
+            unknown = [line.strip() for line in result.summary() if _NON_FINITE.search(line)]
+            if unknown:
+                raise BadData("the calibration is refused: not every number of the summary "
+                              f"is finite: {'; '.join(unknown)}; nothing written")
+            stage.done(f"{result.kind} {result.method} calibration from "
+                       f"{accumulator.hours:.3g} h of {len(args.input)} drive(s)")
+        write_gain_file(staged.path(args.output), result.gain_file)
+        staged.commit()
+    if not args.quiet:
+        for line in result.summary():
+            say(line)
+        say(f"wrote {args.output}")
     return 0
 
 

@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from road_env import calibrate as cli
 from road_env import iso8608_profile
 from road_env.calibration import CalibrationError
 from road_env.calibration.fleet import SpectralAccumulator, fit_fleet
+from road_env.gainfile import GainFile, read_gain_file, write_gain_file
 from road_env.plants import LinearQuarterCar
 from road_env.vehicle import THESIS_CAR, QuarterCar
 
@@ -148,3 +150,63 @@ def test_one_speed_takes_the_power_law_prior():
     fit = fit_fleet(acc, START, modes_hz=CAR.undamped_natural_frequencies())
     assert fit.method == "power law" and fit.spectrum is not None
     assert fit.a == pytest.approx(CAR.ms / CAR.kt, rel=0.1)
+
+
+# -- the command line ------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def drive_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fleet")
+    for k, (accel, speed) in enumerate(drives_of(CAR, (8.0, 12.0, 19.0), 64.0, 8)):
+        t = np.arange(accel.shape[1]) / FS
+        ramp = speed * (1.0 + 0.02 * np.sin(2 * np.pi * t / 60.0))  # speed varying a little
+        np.savetxt(folder / f"drive_{k}.csv", np.column_stack([t, accel[0], accel[1], ramp]),
+                   delimiter=",", header="time,sprung_accel,unsprung_accel,speed",
+                   comments="", fmt="%.9g")
+    write_gain_file(folder / "start.json", GainFile.create_tyre_force(THESIS_CAR, FS))
+    return folder
+
+
+def test_cli_calibrates_from_a_pattern_of_drives(drive_files, capsys):
+    output = drive_files / "cal.json"
+    assert cli.main(["--gains", str(drive_files / "start.json"), "--fleet", "--input",
+                     str(drive_files / "drive_*.csv"), "--output", str(output)]) == 0
+    err = capsys.readouterr().err
+    assert "drive_2.csv" in err and "speed criterion over" in err
+    gain_file = read_gain_file(output)
+    assert "blind fleet" in gain_file.provenance.optimiser
+    assert gain_file.tyre_force.a == pytest.approx(CAR.ms / CAR.kt, rel=0.08)
+
+
+@pytest.mark.parametrize("edit, status, message", [
+    (lambda lines: lines.__setitem__(500, lines[500].replace(lines[500].split(",")[1], "nan",
+                                                             1)),
+     3, "line 501: sprung_accel is nan"),
+    (lambda lines: lines.__setitem__(900, ",".join([*lines[900].split(",")[:3], "-3\n"])),
+     3, "line 901: speed is -3.0 m/s"),
+    (lambda lines: lines.__delitem__(70000 % len(lines)), 3, "time step"),
+    (lambda lines: lines.__setitem__(0, "time,sprung_accel,speed\n"), 2, "unsprung_accel"),
+])
+def test_cli_names_the_bad_line(drive_files, tmp_path, capsys, edit, status, message):
+    lines = (drive_files / "drive_1.csv").read_text().splitlines(keepends=True)
+    edit(lines)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("".join(lines))
+    output = tmp_path / "never.json"
+    assert cli.main(["--gains", str(drive_files / "start.json"), "--fleet", "--quiet",
+                     "--input", str(drive_files / "drive_0.csv"), "--input", str(bad),
+                     "--output", str(output)]) == status
+    err = capsys.readouterr().err
+    assert message in err and "bad.csv" in err and "Traceback" not in err
+    assert not output.exists()
+
+
+def test_cli_fleet_refuses_what_it_cannot_do(drive_files, tmp_path, capsys):
+    start = str(drive_files / "start.json")
+    out = str(tmp_path / "c.json")
+    for extra, message in ((["--input", str(tmp_path / "none_*.csv")], "matches no file"),
+                           (["--input", str(drive_files / "drive_0.csv"), "--profile",
+                             str(drive_files / "drive_0.csv")], "--profile"),
+                           (["--input", str(drive_files / "drive_0.csv"), "--input",
+                             str(drive_files / "./drive_0.csv")], "same file")):
+        assert cli.main(["--gains", start, "--fleet", "--output", out, *extra]) == 2
+        assert message in capsys.readouterr().err

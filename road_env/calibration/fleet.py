@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -53,16 +53,20 @@ from road_env.calibration.blind import (
     _fit_parts,
     prior_band,
 )
+from road_env.calibration.calibrate import Calibration, UnreliableCalibration, _physical_b
 from road_env.calibration.drives import MIN_BLIND_DURATION_S, CalibrationError
 from road_env.calibration.events import EVENT_BAND_HZ, EVENT_THRESHOLD, EVENT_WINDOW_S
 from road_env.calibration.liftoff import airborne_mask
 from road_env.calibration.reliability import blind_problems
 from road_env.calibration.spectra import LogBins
 from road_env.calibration.speeds import MIN_SPEED_RATIO, SpeedFit, fit_speed_spectra
-from road_env.tyre_force import TyreForceRecovery
+from road_env.gainfile import GainFile, Provenance
+from road_env.tyre_force import DEFAULT_LEAK, TyreForceRecovery
+from road_env.vehicle import QuarterCar
 
 __all__ = ["MAX_SPEED_SPREAD", "REPLICAS", "SPEED_BIN_WIDTH", "WINDOW_S", "FleetFit",
-           "SpectralAccumulator", "SuspensionEstimate", "fit_fleet"]
+           "SpectralAccumulator", "SpeedGroup", "SuspensionEstimate", "calibrate_fleet",
+           "fit_fleet", "integrator_response"]
 
 #: Window length, s: 16 s resolves 0.0625 Hz, fine enough at the 0.6 Hz low edge.
 WINDOW_S = 16.0
@@ -697,3 +701,87 @@ def fit_fleet(accumulator: SpectralAccumulator, start: tuple[float, float], *,
                     noise_std=noise, replica_excess=excess, problems=tuple(problems),
                     suspension=suspension, shares=accumulator.shares(), spectrum=spectrum,
                     speed_fit=speed_fit)
+
+
+def calibrate_fleet(start: GainFile, accumulator: SpectralAccumulator, *,
+                    method: str | None = None, noise_std: float | None = None,
+                    force: bool = False) -> Calibration:
+    """The calibrated gain file from an accumulator of the car's drives
+    (:func:`fit_fleet`), as :func:`road_env.calibration.calibrate` makes it from whole
+    drives: the start file's ``ms`` kept, ``kt`` and ``mu`` from the tyre ratios, ``ks``
+    and ``cs`` from the suspension estimate; an observer keeps the start file's gains.
+
+    Raises
+    ------
+    CalibrationError
+        The data cannot support a calibration; :class:`UnreliableCalibration` when the fit
+        was made but the data do not support it (unless ``force``, which marks it).
+    """
+    method = start.method if method is None else method
+    if method not in ("tyre-force", "observer"):
+        raise ValueError(f"method must be 'tyre-force' or 'observer', got {method!r}")
+    if not math.isclose(accumulator.fs, start.sample_rate_hz, rel_tol=1e-6):
+        raise CalibrationError(f"the drives are sampled at {accumulator.fs:g} Hz, the start "
+                               f"gain file runs at {start.sample_rate_hz:g} Hz")
+    car0 = start.car
+    start_ratios = (car0.ms / car0.kt, car0.mu / car0.kt)
+    fit = fit_fleet(accumulator, start_ratios, noise_std=noise_std,
+                    modes_hz=car0.undamped_natural_frequencies())
+    fs = start.sample_rate_hz
+    a, b = fit.a, fit.b
+    parameters = {"ms/kt": (a, fit.a_std), "mu/kt": (b, fit.b_std)}
+    suspension = fit.suspension
+    ks, cs = car0.ks, car0.cs
+    extra: dict = {"fleet": fit.describe()}
+    if suspension is not None:
+        ks, cs = suspension.ks_per_ms * car0.ms, suspension.cs_per_ms * car0.ms
+        parameters["ks/ms"] = (suspension.ks_per_ms, suspension.ks_per_ms_std)
+        parameters["cs/ms"] = (suspension.cs_per_ms, suspension.cs_per_ms_std)
+    elif method == "observer":
+        raise CalibrationError("the accumulated spectra do not fix the suspension (ks/ms, "
+                               "cs/ms) an observer needs")
+    else:
+        extra["suspension"] = "kept from the start file"
+    kt = car0.ms / a
+    car = QuarterCar(ms=car0.ms, mu=_physical_b(b, fs) * kt, ks=ks, cs=cs, kt=kt)
+    if method == "tyre-force":
+        leak = start.tyre_force.leak if start.method == "tyre-force" else DEFAULT_LEAK
+        gain_file = GainFile.create_tyre_force(
+            car, fs, TyreForceRecovery((a, b), leak), highpass=start.highpass,
+            mode=start.filter.mode, latency_samples=start.filter.latency_samples)
+    else:
+        if start.method != "observer":
+            raise CalibrationError("an observer needs gains (G, H): the start file is a "
+                                   f"{start.method} file; start from an observer gain file")
+        try:
+            gain_file = GainFile.create(
+                car, start.sensors, start.G, start.H, fs, highpass=start.highpass,
+                mode=start.filter.mode, latency_samples=start.filter.latency_samples,
+                policy=start.policy)
+        except ValueError as error:
+            raise CalibrationError(f"the start gains are unstable on the calibrated car "
+                                   f"({error}); tune gains for it") from None
+    problems = list(fit.problems)
+    if problems and not force:
+        raise UnreliableCalibration(
+            f"the data cannot support a blind calibration: {'; '.join(problems)}. "
+            f"(--force writes the file anyway, marked unreliable in its provenance)")
+    how = ("speed diversity: the recovered road's spatial spectra made to agree across speed "
+           "bins, each free in level and slope" if fit.method == "speed criterion" else
+           "ISO 8608 power-law prior on the recovered road's spectrum")
+    notes = (f"calibrated {method} car, blind from many drives ({how}; streamed spectra, "
+             f"{accumulator.counts['drives']} drive(s), {accumulator.hours:.4g} h at {fs:g} "
+             f"Hz); start car {car0.as_dict()} (start file sha256 "
+             f"{start.fingerprint()[:12]}); "
+             + ", ".join(f"{name} = {value:.6g} +- {std:.2g}"
+                         for name, (value, std) in parameters.items())
+             + f"; fleet: {extra['fleet']}")
+    if problems:
+        notes = f"UNRELIABLE (written with --force): {'; '.join(problems)}. " + notes
+        extra["UNRELIABLE"] = "; ".join(problems)
+    provenance = Provenance(optimiser="road_env.calibration blind fleet " + method
+                            + (" UNRELIABLE" if problems else ""), notes=notes, seed=0)
+    gain_file = replace(gain_file, provenance=provenance)
+    return Calibration(gain_file=gain_file, method=method, kind="blind",
+                       parameters=parameters, spectrum=fit.spectrum, notes=notes,
+                       extra=extra, problems=tuple(problems))
