@@ -27,12 +27,13 @@ Dropped windows, each counted:
 
 :func:`fit_fleet` fits the ratios from the accumulated spectra: where the speed bins span
 :data:`road_env.calibration.speeds.MIN_SPEED_RATIO`, the speed criterion
-(:func:`road_env.calibration.speeds.fit_speed_spectra`, one free level per speed bin,
-since different speed bins see different roads); from one speed, the power-law prior of
+(:func:`road_env.calibration.speeds.fit_speed_spectra`, each speed bin's log spectrum free
+in a quadratic of log spatial frequency, since different speed bins see different roads;
+a robust loss; the log-mean's bias removed); from one speed, the power-law prior of
 :mod:`road_env.calibration.blind` with its refusal
-(:func:`road_env.calibration.reliability.blind_problems`). The stated sigma is the fit's,
-widened where fits of disjoint replicas (:data:`REPLICAS` interleaved blocks of windows)
-scatter more than it says.
+(:func:`road_env.calibration.reliability.blind_problems`). The stated sigma is the fit's
+or, where larger, the delete-one jackknife's over :data:`REPLICAS` replicas of the drives
+(a drive's replica set by its name), which holds the road-to-road scatter.
 """
 
 from __future__ import annotations
@@ -75,15 +76,19 @@ MAX_SPEED_SPREAD = 0.05
 #: Relative width of a speed bin (log-spaced).
 SPEED_BIN_WIDTH = 0.05
 #: Interleaved replicas of the state, whose separate fits test the stated sigma.
-REPLICAS = 4
+REPLICAS = 8
 #: Seconds of a drive that go to one replica: a drive's replica is set by its name, and
 #: a long drive moves to the next replica every so often. So the replicas see different
 #: roads, and their scatter holds the road-to-road variation, not only the periodogram's.
 REPLICA_SEGMENT_S = 300.0
 #: Accelerometer noise band, share of the sample rate (as ``accelerometer_noise_std``).
 NOISE_BAND = (0.35, 0.475)
-#: Give each speed bin a log slope of its own in the speed criterion, besides its level.
-FREE_SLOPES = True
+#: Degree of the polynomial in log spatial frequency each speed bin's log spectrum is
+#: free in (its roads' level, waviness and bend), in the speed criterion.
+FREE_SHAPE = 2
+#: Scale of the speed criterion's robust loss (soft L1) in weighted residuals (about one
+#: periodogram sigma each), or None for plain least squares.
+ROBUST: float | None = 2.0
 #: Fewest windows a speed bin needs to enter a fit.
 MIN_WINDOWS = 2
 #: Suspension band, Hz (as the whole-record suspension fit).
@@ -388,16 +393,20 @@ class SpectralAccumulator:
                                    / max(self.counts["checked_samples"], 1))
         return out
 
-    def groups(self, replica: int | None = None, noise_std: float | None = None
-               ) -> list[SpeedGroup]:
+    def groups(self, replica: int | None = None, noise_std: float | None = None, *,
+               exclude: int | None = None) -> list[SpeedGroup]:
         """The speed bins with at least :data:`MIN_WINDOWS` windows, as
-        :class:`SpeedGroup` (of one replica, or all)."""
+        :class:`SpeedGroup`: of one replica, of all but ``exclude``, or of all."""
         noise = self.estimated_noise_std() if noise_std is None else float(noise_std)
         h = integrator_response(self.frequencies, self.fs)
         out = []
         for key in sorted(self.bins):
             entry = self.bins[key]
-            rows = slice(None) if replica is None else slice(replica, replica + 1)
+            rows = np.ones(REPLICAS, dtype=bool)
+            if replica is not None:
+                rows = np.arange(REPLICAS) == replica
+            if exclude is not None:
+                rows &= np.arange(REPLICAS) != exclude
             windows = float(entry.windows[rows].sum())
             if windows < MIN_WINDOWS:
                 continue
@@ -558,7 +567,8 @@ class FleetFit:
     ----------
     a, b, a_std, b_std : float
         ``ms/kt``, ``mu/kt`` (s^2, as the recovery runs them) and their one-sigma: the
-        fit's, times ``replica_excess`` where that is above 1.
+        larger of the fit's and the jackknife's over the replicas, with ``shape_shift``
+        added in quadrature.
     method : {"speed criterion", "power law"}
         Which criterion gave them.
     speeds : tuple of float
@@ -569,8 +579,15 @@ class FleetFit:
         The fit's residual RMS, dB.
     noise_std : float
         Accelerometer noise used, m/s^2.
-    replica_excess : (float, float) or None
-        RMS of ``(replica ratio - ratio) / replica sigma`` over the replicas fitted alone.
+    fit_std : (float, float)
+        The fit's own one-sigma of ``(a, b)`` (the curvature's, scaled by the residual).
+    jackknife_std : (float, float) or None
+        The delete-one-replica jackknife's one-sigma (each of :data:`REPLICAS` replicas is
+        a share of the drives, by name): the road-to-road scatter included; None with
+        fewer than three replicas or where one cannot be left out.
+    shape_shift : (float, float) or None
+        How far ``(a, b)`` move when each speed bin's shape freedom is one degree less
+        (the speed criterion only): added to the sigma in quadrature.
     problems : tuple of str
         Why the data cannot support the result (the power-law prior's refusals, too
         little excitation near the modes); empty when they can.
@@ -593,7 +610,9 @@ class FleetFit:
     windows: tuple[float, ...]
     residual_db: float
     noise_std: float
-    replica_excess: tuple[float, float] | None
+    fit_std: tuple[float, float]
+    jackknife_std: tuple[float, float] | None
+    shape_shift: tuple[float, float] | None
     problems: tuple[str, ...]
     suspension: SuspensionEstimate | None
     shares: dict
@@ -613,6 +632,16 @@ class FleetFit:
                 f"residual {self.residual_db:.2f} dB; noise {self.noise_std:.3g} m/s^2")
 
 
+def hann_effective(ordinates: np.ndarray, windows: np.ndarray) -> np.ndarray:
+    """Independent periodogram values in the mean of ``ordinates`` neighbouring
+    frequencies of ``windows`` Hann windows overlapping by half: neighbouring ordinates'
+    powers correlate by 0.44 and the next by 0.03 (a variance ``1.94 / m`` for ``m``
+    large), overlapping windows' by 0.03 (a factor 1.06)."""
+    m = np.asarray(ordinates, dtype=float)
+    per_window = np.where(m > 0, m / (1.0 + 0.94 * (1.0 - 1.0 / np.maximum(m, 1.0))), 0.0)
+    return per_window * np.asarray(windows, dtype=float) / 1.06
+
+
 def _diverse(groups: list[SpeedGroup]) -> bool:
     speeds = [g.speed for g in groups]
     return len(speeds) >= 2 and max(speeds) >= MIN_SPEED_RATIO * min(speeds)
@@ -621,7 +650,8 @@ def _diverse(groups: list[SpeedGroup]) -> bool:
 def _fit_groups(groups: list[SpeedGroup], start: tuple[float, float]
                 ) -> tuple[str, float, float, float, float, float, object]:
     if _diverse(groups):
-        fit = fit_speed_spectra(groups, start, free_levels=True, free_slopes=FREE_SLOPES)
+        fit = fit_speed_spectra(groups, start, free_shape=FREE_SHAPE,
+                                effective=hann_effective, robust=ROBUST)
         return "speed criterion", fit.a, fit.b, fit.a_std, fit.b_std, fit.residual_db, fit
     parts = [_PowerLawPart(g) for g in groups]
     names = tuple(SimpleNamespace(name=g.name) for g in groups)
@@ -666,24 +696,46 @@ def fit_fleet(accumulator: SpectralAccumulator, start: tuple[float, float], *,
             f"events); at least {MIN_BLIND_DURATION_S:g} s are needed")
     a0, b0 = (float(v) for v in start)
     method, a, b, a_std, b_std, residual_db, fit = _fit_groups(groups, (a0, b0))
-    # Disjoint replicas fitted alone: the stated sigma grows by their excess scatter.
-    z = []
+    # The curvature's sigma trusts the bins to be independent and the roads of every speed
+    # bin to be alike in shape. Drives are not: the jackknife over the replicas (each a
+    # share of the drives, by name) holds the road-to-road scatter too; the stated sigma
+    # is the larger of the two.
+    fit_std = (a_std, b_std)
+    leave_out = []
     for replica in range(REPLICAS):
-        sub = accumulator.groups(replica, noise_std=noise)
+        if not any(entry.windows[replica] for entry in accumulator.bins.values()):
+            continue
+        sub = accumulator.groups(exclude=replica, noise_std=noise)
         if not sub or (method == "speed criterion") != _diverse(sub):
-            continue
+            leave_out = []
+            break
         try:
-            _, ra, rb, rsa, rsb, *_ = _fit_groups(sub, (a0, b0))
+            _, ra, rb, *_ = _fit_groups(sub, (a0, b0))
         except (CalibrationError, ValueError, np.linalg.LinAlgError):
-            continue
-        if rsa > 0 and rsb > 0 and math.isfinite(ra) and math.isfinite(rb):
-            z.append(((ra - a) / rsa, (rb - b) / rsb))
-    excess = None
-    if len(z) >= 2:
-        rms = np.sqrt(np.mean(np.square(z), axis=0))
-        excess = (float(rms[0]), float(rms[1]))
-        a_std *= max(1.0, excess[0])
-        b_std *= max(1.0, excess[1])
+            leave_out = []
+            break
+        leave_out.append((ra, rb))
+    jackknife = None
+    if len(leave_out) >= 3:
+        k = len(leave_out)
+        values = np.array(leave_out)
+        spread = np.sqrt((k - 1) / k * np.sum((values - values.mean(axis=0)) ** 2, axis=0))
+        jackknife = (float(spread[0]), float(spread[1]))
+        a_std, b_std = max(a_std, jackknife[0]), max(b_std, jackknife[1])
+    # Roads whose kind goes with the speed (concrete on highways, joints in town) differ in
+    # shape from speed bin to speed bin beyond what each bin's freedom takes up, in every
+    # replica alike: the jackknife cannot see that. How far the ratios move when the
+    # freedom is one degree less is added for it, in quadrature.
+    shape_shift = None
+    if method == "speed criterion":
+        try:
+            stiffer = fit_speed_spectra(groups, (a0, b0), free_shape=FREE_SHAPE - 1,
+                                        effective=hann_effective, robust=ROBUST)
+        except (ValueError, np.linalg.LinAlgError):
+            stiffer = None
+        if stiffer is not None:
+            shape_shift = (abs(stiffer.a - a), abs(stiffer.b - b))
+            a_std, b_std = math.hypot(a_std, shape_shift[0]), math.hypot(b_std, shape_shift[1])
     problems: list[str] = []
     spectrum = speed_fit = None
     if method == "power law":
@@ -698,7 +750,9 @@ def fit_fleet(accumulator: SpectralAccumulator, start: tuple[float, float], *,
     return FleetFit(a=a, b=b, a_std=a_std, b_std=b_std, method=method,
                     speeds=tuple(g.speed for g in groups),
                     windows=tuple(g.averages for g in groups), residual_db=residual_db,
-                    noise_std=noise, replica_excess=excess, problems=tuple(problems),
+                    noise_std=noise, fit_std=fit_std, jackknife_std=jackknife,
+                    shape_shift=shape_shift,
+                    problems=tuple(problems),
                     suspension=suspension, shares=accumulator.shares(), spectrum=spectrum,
                     speed_fit=speed_fit)
 

@@ -15,12 +15,13 @@ a line spectrum. It needs drives at speeds at least :data:`MIN_SPEED_RATIO` apar
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 import scipy.optimize
+import scipy.special
 
 from road_env.calibration.blind import _DriveSpectrum
 from road_env.calibration.drives import MIN_BLIND_DURATION_S, CalibrationError, Drive, check_drives
@@ -112,30 +113,32 @@ def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
                               for drive in drives], start)
 
 
-def _level_projection(cover: np.ndarray, weights: np.ndarray, shared: np.ndarray,
-                      log_n: np.ndarray, slopes: bool) -> np.ndarray:
-    """Orthonormal basis (cells x p) of the weighted design ``m_n + c_d (+ s_d log n)``
-    over the covered cells (row-major): a mean per spatial bin, and a level (and a slope)
-    per speed but the first."""
+def _shape_projection(cover: np.ndarray, weights: np.ndarray, shared: np.ndarray,
+                      log_n: np.ndarray, degree: int) -> np.ndarray:
+    """Orthonormal basis (cells x p) of the weighted design ``m_n + sum_j c_dj x_n^j``
+    (``j = 0..degree``, ``x`` the centred log spatial frequency) over the covered cells
+    (row-major): a mean per spatial bin, and a polynomial per speed but the first."""
     rows, cols = np.nonzero(cover)
     bins = np.flatnonzero(shared)
     column = {n: k for k, n in enumerate(bins)}
     n_groups = cover.shape[0]
-    per_group = 2 if slopes else 1
-    design = np.zeros((rows.size, bins.size + per_group * (n_groups - 1)))
+    terms = degree + 1
+    design = np.zeros((rows.size, bins.size + terms * (n_groups - 1)))
     design[np.arange(rows.size), [column[c] for c in cols]] = 1.0
-    level = np.flatnonzero(rows > 0)
-    first = bins.size + per_group * (rows[level] - 1)
-    design[level, first] = 1.0
-    if slopes:
-        design[level, first + 1] = log_n[cols[level]] - np.mean(log_n)
+    own = np.flatnonzero(rows > 0)
+    first = bins.size + terms * (rows[own] - 1)
+    x = (log_n - np.mean(log_n[bins])) / max(np.ptp(log_n[bins]), 1e-12)
+    for j in range(terms):
+        design[own, first + j] = x[cols[own]] ** j
     design *= weights[cover][:, None]
     u, singular, _ = np.linalg.svd(design, full_matrices=False)
     return u[:, singular > singular[0] * 1e-10]
 
 
 def fit_speed_spectra(spectra: Sequence[SpeedSpectrum], start: tuple[float, float], *,
-                      free_levels: bool = False, free_slopes: bool = False) -> SpeedFit:
+                      free_shape: int | None = None,
+                      effective: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+                      robust: float | None = None) -> SpeedFit:
     """The speed criterion on spectra at several speeds: ``(a, b)`` that make the binned
     log spatial spectra ``G(n) = v P(n v)`` agree about their across-speed mean (weighted
     by the periodogram values in each bin).
@@ -146,11 +149,21 @@ def fit_speed_spectra(spectra: Sequence[SpeedSpectrum], start: tuple[float, floa
         One per speed (a drive, or a speed bin of many windows).
     start : (float, float)
         Starting ``(a, b)``, s^2.
-    free_levels : bool
-        Give each speed its own log level (the mean of the others' is matched in shape
-        only): for speed bins that see different roads, rougher or smoother.
-    free_slopes : bool
-        With ``free_levels``, a log slope per speed too (roads of another waviness).
+    free_shape : int, optional
+        Give each speed its own polynomial of this degree in log spatial frequency, added
+        to its log spectrum (0: a level; 1: a level and a slope; 2: and a curvature): for
+        speed bins that see different roads, rougher or smoother, of another waviness or
+        bend. The car's modes, narrow and at another spatial frequency at each speed, are
+        what is left to fit. None (the whole records of one road): no freedom.
+    effective : callable, optional
+        ``effective(ordinates, averages)``: the independent periodogram values a bin's mean
+        holds (windows overlap, a taper correlates neighbouring ordinates). Given, the
+        weights use it and the log of each bin's mean is freed of its bias
+        ``psi(K) - log K`` (a mean of ``K`` exponential values; 1 dB at ``K = 2``, and
+        ``K`` differs from speed to speed, so the bias would look like the car). None (the
+        whole records): the ordinates, no correction.
+    robust : float, optional
+        Scale of a soft-L1 loss on the weighted residuals (None: least squares).
     """
     parts = list(spectra)
     speeds = [part.speed for part in parts]
@@ -182,13 +195,19 @@ def fit_speed_spectra(spectra: Sequence[SpeedSpectrum], start: tuple[float, floa
 
     cover = (counts > 0) & shared[None, :]
     averages = np.array([float(part.averages) for part in parts])
-    weights = np.sqrt(counts * averages[:, None])
+    bias = np.zeros(counts.shape)
+    if effective is None:
+        weights = np.sqrt(counts * averages[:, None])
+    else:
+        k_eff = np.maximum(effective(counts, averages[:, None]), 1.0)
+        weights = np.sqrt(k_eff) * (counts > 0)
+        bias = np.where(counts > 0, scipy.special.digamma(k_eff) - np.log(k_eff), 0.0)
     log_n = np.log(np.sqrt(edges[:-1] * edges[1:]))
-    basis = (_level_projection(cover, weights, shared, log_n, free_slopes) if free_levels
-             else None)
+    basis = (None if free_shape is None else
+             _shape_projection(cover, weights, shared, log_n, int(free_shape)))
 
     def residuals(theta: np.ndarray) -> np.ndarray:
-        values = logs(a0 * math.exp(theta[0]), b0 * math.exp(theta[1]))
+        values = logs(a0 * math.exp(theta[0]), b0 * math.exp(theta[1])) - bias
         if basis is not None:
             y = values[cover] * weights[cover]
             out = np.zeros(counts.shape)
@@ -199,8 +218,13 @@ def fit_speed_spectra(spectra: Sequence[SpeedSpectrum], start: tuple[float, floa
             np.sum(counts * cover, axis=0), 1.0)
         return (np.where(cover, values - mean[None, :], 0.0) * weights).ravel()
 
-    solution = scipy.optimize.least_squares(residuals, np.zeros(2), method="lm",
-                                            x_scale=np.array([0.1, 0.1]))
+    if robust is None:
+        solution = scipy.optimize.least_squares(residuals, np.zeros(2), method="lm",
+                                                x_scale=np.array([0.1, 0.1]))
+    else:
+        solution = scipy.optimize.least_squares(residuals, np.zeros(2), method="trf",
+                                                loss="soft_l1", f_scale=robust,
+                                                x_scale=np.array([0.1, 0.1]))
     jac = solution.jac
     n_used = int(cover.sum())
     fitted_means = int(shared.sum()) if basis is None else basis.shape[1]
