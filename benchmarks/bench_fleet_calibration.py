@@ -52,7 +52,7 @@ from threadpoolctl import threadpool_limits  # noqa: E402
 from road_env import RoadProfile, iso8608_profile  # noqa: E402
 from road_env import calibrate as calibrate_cli  # noqa: E402
 from road_env.calibration import CalibrationError  # noqa: E402
-from road_env.calibration.fleet import SpectralAccumulator, fit_fleet  # noqa: E402
+from road_env.calibration.fleet import REPLICAS, SpectralAccumulator, fit_fleet  # noqa: E402
 from road_env.cli_support import open_text, parse_block, read_blocks, read_header  # noqa: E402
 from road_env.csv_format import rows_text  # noqa: E402
 from road_env.gainfile import GainFile, read_gain_file, write_gain_file  # noqa: E402
@@ -292,8 +292,12 @@ def main(argv: list[str] | None = None) -> int:
                 paths = sorted(folder.glob("*.csv"))
                 pattern = str(folder / "*.csv")
                 output = folder / "cal.json"
-                parse = parse_only(paths)
-                seconds = run_cli(paths, output, pattern)
+                # Each timed twice, interleaved, the best kept (the first read warms the
+                # page cache; the machine is shared).
+                parse = seconds = math.inf
+                for _ in range(2):
+                    parse = min(parse, parse_only(paths))
+                    seconds = min(seconds, run_cli(paths, output, pattern))
                 print(f"| CSV: calibrate --fleet | {seconds / hours:.2f} | read + parse alone "
                       f"| {parse / hours:.2f} | {seconds / max(parse, 1e-9):.2f} |")
                 cli_a = read_gain_file(output).tyre_force.a
@@ -314,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
             for label, mb in memory_rows:
                 print(f"| {label} | {mb:.1f} MB |")
         print(f"\naccumulator state: {acc.state_nbytes / 1e3:.0f} kB, {len(acc.bins)} speed "
-              f"bins x {acc.frequencies.size} frequencies x 4 spectra x 4 replicas")
+              f"bins x {acc.frequencies.size} frequencies x 4 spectra x {REPLICAS} replicas")
         print(f"\n{fit.describe()}")
         print("\n| ratio | true | calibrated | error | stated 1 sigma | error / sigma |")
         print("| --- | --- | --- | --- | --- | --- |")

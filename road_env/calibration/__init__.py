@@ -9,7 +9,10 @@
   (blind), :func:`reference_tyre_ratios` and :func:`identify_car` (reference: output
   error against surveyed profiles; :func:`reference_observer_ratios` is the older
   optimiser search of the observer's car with fixed gains);
-* :func:`retune_gains` -- the observer's gains re-tuned for a calibrated car.
+* :func:`retune_gains` -- the observer's gains re-tuned for a calibrated car;
+* many drives: :class:`SpectralAccumulator` (hours of drives streamed into spectra per
+  speed bin, bounded memory, mergeable), :func:`fit_fleet` and :func:`calibrate_fleet`
+  (the ratios and the gain file from it).
 
 The command line is ``python -m road_env.calibrate``.
 """
@@ -22,6 +25,12 @@ from road_env.calibration.blind import (
 )
 from road_env.calibration.calibrate import Calibration, UnreliableCalibration, calibrate
 from road_env.calibration.drives import CalibrationError, Drive
+from road_env.calibration.fleet import (
+           FleetFit,
+           SpectralAccumulator,
+           calibrate_fleet,
+           fit_fleet,
+)
 from road_env.calibration.identify import CarIdentification, identify_car
 from road_env.calibration.reference import (
            CarRatioBounds,
@@ -40,15 +49,19 @@ __all__ = [
            "CarIdentification",
            "CarRatioBounds",
            "Drive",
+           "FleetFit",
            "GainRetune",
            "ObserverReferenceFit",
            "ReferenceFit",
+           "SpectralAccumulator",
            "SpectralFit",
            "SuspensionFit",
            "UnreliableCalibration",
            "calibrate",
+           "calibrate_fleet",
            "car_from_ratios",
            "car_ratios",
+           "fit_fleet",
            "fit_suspension_ratios",
            "fit_tyre_ratios",
            "identify_car",
