@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from road_env import calibrate as cli
 from road_env import iso8608_profile
 from road_env.calibration import CalibrationError
-from road_env.calibration.fleet import SpectralAccumulator, fit_fleet
+from road_env.calibration.fleet import SpectralAccumulator, calibrate_fleet, fit_fleet
 from road_env.gainfile import GainFile, read_gain_file, write_gain_file
 from road_env.plants import LinearQuarterCar
 from road_env.vehicle import THESIS_CAR, QuarterCar
 
+ROOT = Path(__file__).resolve().parents[1]
 FS = 200.0
 CAR = QuarterCar(ms=430.0, mu=56.0, ks=24000.0, cs=1500.0, kt=165000.0)
 START = (THESIS_CAR.ms / THESIS_CAR.kt, THESIS_CAR.mu / THESIS_CAR.kt)
@@ -210,3 +214,45 @@ def test_cli_fleet_refuses_what_it_cannot_do(drive_files, tmp_path, capsys):
                              str(drive_files / "./drive_0.csv")], "same file")):
         assert cli.main(["--gains", start, "--fleet", "--output", out, *extra]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_calibrate_fleet_writes_either_structure():
+    acc = SpectralAccumulator(FS, START, MU_MS)
+    for k, (accel, speed) in enumerate(drives_of(CAR, (8.0, 13.0, 21.0), 64.0, 9)):
+        acc.push(accel, speed, name=f"drive {k}")
+        acc.end_drive()
+    tyre = calibrate_fleet(GainFile.create_tyre_force(THESIS_CAR, FS), acc)
+    observer = calibrate_fleet(GainFile.create(THESIS_CAR, "both", 1.0, [3.0, 30.0], FS), acc)
+    assert tyre.gain_file.method == "tyre-force" and observer.gain_file.method == "observer"
+    for result in (tyre, observer):
+        car = result.gain_file.car
+        assert car.ms == THESIS_CAR.ms  # kept: the accelerations show ratios only
+        assert car.ms / car.kt == pytest.approx(CAR.ms / CAR.kt, rel=0.08)
+        assert car.ks / car.ms == pytest.approx(CAR.ks / CAR.ms, rel=0.05)
+        assert "blind fleet" in result.gain_file.provenance.optimiser
+        assert "3 drive(s)" in result.notes and not result.problems
+    with pytest.raises(CalibrationError, match="sampled at 200 Hz"):
+        calibrate_fleet(GainFile.create_tyre_force(THESIS_CAR, 2 * FS), acc)
+
+
+@pytest.mark.slow
+def test_stated_sigma_covers_the_truth_on_simulated_fleets():
+    """The benchmark's fleets (city, rural and highway drives over the road library, speed
+    varying, lift-off), 30 min each, two per test car: at least 90 % of the ratios within
+    2 sigma, none more than 10 % off."""
+    spec = importlib.util.spec_from_file_location(
+        "bench_fleet_calibration", ROOT / "benchmarks" / "bench_fleet_calibration.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    z, errors = [], []
+    for _, car in sorted(bench.TEST_CARS.items()):
+        truth = car.ratios(bench.FS)
+        for k in range(2):
+            rng = np.random.default_rng(11 + 100 * k + 7)
+            acc, _, _ = bench.accumulate(bench.fleet(rng, car, 0.5))
+            fit = fit_fleet(acc, bench.START_RATIOS)
+            for value, std, true in ((fit.a, fit.a_std, truth[0]), (fit.b, fit.b_std, truth[1])):
+                z.append(abs(value - true) / std)
+                errors.append(abs(value / true - 1))
+    assert np.mean(np.array(z) <= 2.0) >= 0.9, z
+    assert max(errors) < 0.10, errors
