@@ -10,7 +10,7 @@ import pytest
 
 from road_env import calibrate as cli
 from road_env import iso8608_profile
-from road_env.calibration import CalibrationError
+from road_env.calibration import CalibrationError, UnreliableCalibration
 from road_env.calibration.fleet import SpectralAccumulator, calibrate_fleet, fit_fleet
 from road_env.gainfile import GainFile, read_gain_file, write_gain_file
 from road_env.plants import LinearQuarterCar
@@ -256,3 +256,21 @@ def test_stated_sigma_covers_the_truth_on_simulated_fleets():
                 errors.append(abs(value / true - 1))
     assert np.mean(np.array(z) <= 2.0) >= 0.9, z
     assert max(errors) < 0.10, errors
+
+
+def test_one_speed_on_a_bent_road_is_refused_with_the_reason():
+    from road_env.road_library import TEST_CARS, bent_profile, drive_profile
+
+    car = TEST_CARS["compact"]
+    rng = np.random.default_rng(3)
+    drive = drive_profile(rng, car, bent_profile(rng, 3000.0, 0.02), 15.0, FS, 120.0)
+    acc = accumulator(window_s=16.0)
+    acc.push(drive.measured, 15.0)
+    fit = fit_fleet(acc, START, modes_hz=THESIS_CAR.undamped_natural_frequencies())
+    assert fit.method == "power law" and abs(fit.a / car.ratios(FS)[0] - 1) > 0.15
+    assert any("not one power law" in p and "other speeds" in p for p in fit.problems)
+    start = GainFile.create_tyre_force(THESIS_CAR, FS)
+    with pytest.raises(UnreliableCalibration, match="other speeds"):
+        calibrate_fleet(start, acc)
+    forced = calibrate_fleet(start, acc, force=True)
+    assert forced.gain_file.provenance.optimiser.endswith("UNRELIABLE")
