@@ -629,7 +629,16 @@ class FleetFit:
                 f"dropped: speed varying {100 * shares['speed']:.1f} %, airborne "
                 f"{100 * shares['airborne']:.1f} %, road events {100 * shares['event']:.1f} %"
                 f"); {100 * shares['airborne_samples']:.2f} % of the samples airborne; "
-                f"residual {self.residual_db:.2f} dB; noise {self.noise_std:.3g} m/s^2")
+                f"residual {self.residual_db:.2f} dB; noise {self.noise_std:.3g} m/s^2"
+                f"; sigma of ms/kt, mu/kt: {self._sigma_parts()}")
+
+    def _sigma_parts(self) -> str:
+        def rel(pair: tuple[float, float] | None) -> str:
+            if pair is None:
+                return "-"
+            return f"{100 * pair[0] / self.a:.2g} %, {100 * pair[1] / self.b:.2g} %"
+        return (f"fit {rel(self.fit_std)}, jackknife {rel(self.jackknife_std)}, shape "
+                f"{rel(self.shape_shift)}, stated {rel((self.a_std, self.b_std))}")
 
 
 def hann_effective(ordinates: np.ndarray, windows: np.ndarray) -> np.ndarray:
