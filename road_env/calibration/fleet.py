@@ -29,7 +29,7 @@ Dropped windows, each counted:
 :data:`road_env.calibration.speeds.MIN_SPEED_RATIO`, the speed criterion
 (:func:`road_env.calibration.speeds.fit_speed_spectra`, each speed bin's log spectrum free
 in a quadratic of log spatial frequency, since different speed bins see different roads;
-a robust loss; the log-mean's bias removed); from one speed, the power-law prior of
+the log-mean's bias removed); from one speed, the power-law prior of
 :mod:`road_env.calibration.blind` with its refusal
 (:func:`road_env.calibration.reliability.blind_problems`). The stated sigma is the fit's
 or, where larger, the delete-one jackknife's over :data:`REPLICAS` replicas of the drives
@@ -86,9 +86,10 @@ NOISE_BAND = (0.35, 0.475)
 #: Degree of the polynomial in log spatial frequency each speed bin's log spectrum is
 #: free in (its roads' level, waviness and bend), in the speed criterion.
 FREE_SHAPE = 2
-#: Scale of the speed criterion's robust loss (soft L1) in weighted residuals (about one
-#: periodogram sigma each), or None for plain least squares.
-ROBUST: float | None = 2.0
+#: Scale of a robust loss (soft L1) for the speed criterion's weighted residuals, or None
+#: for least squares (measured on 18 fleets of 1 h: soft L1 at 2 left the ratios 2.7 % and
+#: 3.2 % RMS off, least squares 2.2 % and 3.0 %).
+ROBUST: float | None = None
 #: Fewest windows a speed bin needs to enter a fit.
 MIN_WINDOWS = 2
 #: Suspension band, Hz (as the whole-record suspension fit).

@@ -27,7 +27,7 @@ from road_env.calibration.blind import _DriveSpectrum
 from road_env.calibration.drives import MIN_BLIND_DURATION_S, CalibrationError, Drive, check_drives
 
 __all__ = ["MIN_SPEED_RATIO", "SpeedFit", "SpeedSpectrum", "fit_speed_spectra",
-           "fit_tyre_ratios_across_speeds", "speed_diverse"]
+           "fit_tyre_ratios_across_speeds", "segment_excess", "speed_diverse"]
 
 #: Fastest over slowest speed needed for the criterion.
 MIN_SPEED_RATIO = 1.3
@@ -95,9 +95,23 @@ class _WholeRecord:
 
 def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
                                   start: tuple[float, float], *,
-                                  noise_std: float | None = None) -> SpeedFit:
+                                  noise_std: float | None = None,
+                                  gates: list[np.ndarray] | None = None) -> SpeedFit:
     """``ms/kt`` and ``mu/kt`` that make the recovered road's spatial spectrum agree across
-    drives at different speeds.
+    drives at different speeds (:func:`fit_speed_spectra` on the whole records).
+
+    Parameters
+    ----------
+    drives : sequence of Drive
+        Both accelerometers and the speed each, at speeds at least :data:`MIN_SPEED_RATIO`
+        apart, over the same stretch of road.
+    start : (float, float)
+        Starting ``(a, b)``, s^2.
+    noise_std : float, optional
+        Accelerometer noise, m/s^2 per sample; estimated per drive by default.
+    gates : list of numpy.ndarray, optional
+        Per drive, bool ``(n_samples,)``: samples left out (held over, as
+        :func:`road_env.calibration.events.gated` does), e.g. the wheel in the air.
 
     Raises
     ------
@@ -109,8 +123,12 @@ def fit_tyre_ratios_across_speeds(drives: list[Drive] | tuple[Drive, ...],
     if not speed_diverse(drives):
         raise CalibrationError(f"the speed criterion needs drives at speeds at least "
                                f"{MIN_SPEED_RATIO:g} times apart")
-    return fit_speed_spectra([_WholeRecord(_DriveSpectrum(drive, noise_std), drive.speed)
-                              for drive in drives], start)
+    if gates is not None and len(gates) != len(drives):
+        raise ValueError(f"{len(gates)} gates for {len(drives)} drives")
+    parts = [_DriveSpectrum(drive, noise_std, gate)
+             for drive, gate in zip(drives, gates or [None] * len(drives), strict=True)]
+    return fit_speed_spectra([_WholeRecord(part, drive.speed)
+                              for part, drive in zip(parts, drives, strict=True)], start)
 
 
 def _shape_projection(cover: np.ndarray, weights: np.ndarray, shared: np.ndarray,
@@ -235,3 +253,40 @@ def fit_speed_spectra(spectra: Sequence[SpeedSpectrum], start: tuple[float, floa
     return SpeedFit(a=a, b=b, a_std=a * math.sqrt(cov[0, 0]), b_std=b * math.sqrt(cov[1, 1]),
                     residual_db=10.0 / math.log(10.0) * float(np.sqrt(np.mean(fitted ** 2))),
                     speeds=tuple(float(v) for v in speeds))
+
+
+#: Disjoint segments per drive whose separate speed fits test the stated sigma.
+SCATTER_SEGMENTS = 3
+
+
+def segment_excess(drives: list[Drive] | tuple[Drive, ...], fit: SpeedFit,
+                   start: tuple[float, float], *, noise_std: float | None = None,
+                   gates: list[np.ndarray] | None = None) -> tuple[float, float] | None:
+    """RMS over disjoint segments of ``(segment ratio - fitted ratio) / segment sigma`` for
+    ``a`` and ``b``: the k-th of up to :data:`SCATTER_SEGMENTS` segments of every drive
+    (each at least :data:`MIN_BLIND_DURATION_S`) fitted together by the speed criterion.
+    About 1 or below where the curvature's sigma is right; well above it where the fit
+    follows features of the drives that are not the car's (the wheel in the air, a few
+    large bumps). ``gates`` as for :func:`fit_tyre_ratios_across_speeds`. None with fewer
+    than two segments fitted."""
+    count = min(SCATTER_SEGMENTS, min(int(d.duration // MIN_BLIND_DURATION_S) for d in drives))
+    z = []
+    for k in range(count if count >= 2 else 0):
+        pieces, piece_gates = [], []
+        for index, drive in enumerate(drives):
+            n = drive.n_samples
+            span = slice(k * n // count, (k + 1) * n // count)
+            pieces.append(Drive(drive.accelerations[:, span], drive.fs, drive.sensors,
+                                drive.speed, name=f"{drive.name} [{k + 1}/{count}]"))
+            piece_gates.append(None if gates is None else gates[index][span])
+        try:
+            piece = fit_tyre_ratios_across_speeds(
+                pieces, start, noise_std=noise_std, gates=None if gates is None else piece_gates)
+        except (CalibrationError, ValueError, np.linalg.LinAlgError):
+            continue  # a segment too smooth or degenerate: no estimate
+        if piece.a_std > 0 and piece.b_std > 0:
+            z.append(((piece.a - fit.a) / piece.a_std, (piece.b - fit.b) / piece.b_std))
+    if len(z) < 2:
+        return None
+    rms = np.sqrt(np.mean(np.square(z), axis=0))
+    return float(rms[0]), float(rms[1])
