@@ -10,7 +10,7 @@ import pytest
 
 from road_env import calibrate as cli
 from road_env import iso8608_profile
-from road_env.calibration import CalibrationError, UnreliableCalibration
+from road_env.calibration import CalibrationError, UnreliableCalibration, fleet
 from road_env.calibration.fleet import SpectralAccumulator, calibrate_fleet, fit_fleet
 from road_env.gainfile import GainFile, read_gain_file, write_gain_file
 from road_env.plants import LinearQuarterCar
@@ -274,3 +274,15 @@ def test_one_speed_on_a_bent_road_is_refused_with_the_reason():
         calibrate_fleet(start, acc)
     forced = calibrate_fleet(start, acc, force=True)
     assert forced.gain_file.provenance.optimiser.endswith("UNRELIABLE")
+
+
+def test_a_ratio_the_drives_do_not_fix_is_refused(monkeypatch):
+    acc = SpectralAccumulator(FS, START, MU_MS)
+    for k, (accel, speed) in enumerate(drives_of(CAR, (8.0, 11.0), 32.0, 10)):
+        acc.push(accel, speed, name=f"drive {k}")
+        acc.end_drive()
+    fit = fit_fleet(acc, START)
+    assert not fit.problems and fit.a_std / fit.a > 0.05  # two short drives: a loose fit
+    monkeypatch.setattr(fleet, "MAX_SIGMA", 0.05)
+    with pytest.raises(UnreliableCalibration, match=r"do not fix ms/kt \(\+-\d+ %\).*more hours"):
+        calibrate_fleet(GainFile.create_tyre_force(THESIS_CAR, FS), acc)

@@ -90,6 +90,8 @@ FREE_SHAPE = 2
 #: for least squares (measured on 18 fleets of 1 h: soft L1 at 2 left the ratios 2.7 % and
 #: 3.2 % RMS off, least squares 2.2 % and 3.0 %).
 ROBUST: float | None = None
+#: Largest stated relative one-sigma of a ratio that is written without --force.
+MAX_SIGMA = 0.25
 #: Fewest windows a speed bin needs to enter a fit.
 MIN_WINDOWS = 2
 #: Suspension band, Hz (as the whole-record suspension fit).
@@ -753,6 +755,12 @@ def fit_fleet(accumulator: SpectralAccumulator, start: tuple[float, float], *,
         problems = blind_problems(fit, [g.speed for g in groups], modes_hz)
     else:
         speed_fit = fit
+    weak = [f"{name} (+-{100 * std / value:.0f} %)" for name, value, std
+            in (("ms/kt", a, a_std), ("mu/kt", b, b_std)) if not std <= MAX_SIGMA * value]
+    if weak:
+        problems.append(f"the drives do not fix {' and '.join(weak)}: beyond the "
+                        f"+-{100 * MAX_SIGMA:g} % a calibration may state; what would help: "
+                        "more hours of driving, at more speeds")
     try:
         suspension = _suspension(groups)
     except CalibrationError:
