@@ -75,7 +75,8 @@ WINDOW_S = 16.0
 MAX_SPEED_SPREAD = 0.05
 #: Relative width of a speed bin (log-spaced).
 SPEED_BIN_WIDTH = 0.05
-#: Interleaved replicas of the state, whose separate fits test the stated sigma.
+#: Replicas of the state (each a share of the drives), left out one at a time by the
+#: jackknife of the stated sigma.
 REPLICAS = 8
 #: Seconds of a drive that go to one replica: a drive's replica is set by its name, and
 #: a long drive moves to the next replica every so often. So the replicas see different
@@ -96,8 +97,6 @@ MAX_SIGMA = 0.25
 MIN_WINDOWS = 2
 #: Suspension band, Hz (as the whole-record suspension fit).
 SUSPENSION_BAND_HZ = (0.6, 15.0)
-#: Spectra kept per speed bin: |S|^2, |U|^2, Re(U S*), Im(U S*).
-_SS, _UU, _RE, _IM = range(4)
 _WINDOWS = ("end-matched", "hann")
 _REASONS = ("speed", "airborne", "event")
 
