@@ -286,3 +286,11 @@ def test_a_ratio_the_drives_do_not_fix_is_refused(monkeypatch):
     monkeypatch.setattr(fleet, "MAX_SIGMA", 0.05)
     with pytest.raises(UnreliableCalibration, match=r"do not fix ms/kt \(\+-\d+ %\).*more hours"):
         calibrate_fleet(GainFile.create_tyre_force(THESIS_CAR, FS), acc)
+
+
+def test_cli_one_speed_on_an_iso_road_takes_the_power_law(drive_files, capsys):
+    output = drive_files / "one.json"
+    assert cli.main(["--gains", str(drive_files / "start.json"), "--fleet", "--input",
+                     str(drive_files / "drive_1.csv"), "--output", str(output)]) == 0
+    assert "power law over" in capsys.readouterr().err
+    assert read_gain_file(output).tyre_force.a == pytest.approx(CAR.ms / CAR.kt, rel=0.08)

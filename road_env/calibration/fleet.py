@@ -45,6 +45,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import scipy.ndimage
+import scipy.special
 
 from road_env.calibration.blind import (
     BINS_PER_DECADE,
@@ -473,13 +474,13 @@ class SpeedGroup:
 
 
 class _BinsView:
-    """:class:`LogBins` whose ``counts`` are the effective number of periodogram values
-    per bin (ordinates times windows), for the power-law fit's weights and scatter."""
+    """:class:`LogBins` whose ``counts`` are the independent periodogram values per bin
+    (:func:`hann_effective`), for the power-law fit's weights and expected scatter."""
 
     def __init__(self, bins: LogBins, averages: float) -> None:
         self._bins = bins
         self.centres = bins.centres
-        self.counts = bins.counts * averages
+        self.counts = np.maximum(hann_effective(bins.counts, averages), 1.0)
 
     def mean(self, values: np.ndarray) -> np.ndarray:
         return self._bins.mean(values)
@@ -500,6 +501,8 @@ class _PowerLawPart:
         self._inside = inside
         real = LogBins.over(group.frequencies[inside], self.band, BINS_PER_DECADE)
         self.bins = _BinsView(real, group.averages)
+        k = self.bins.counts
+        self._unbias = np.exp(np.log(k) - scipy.special.digamma(k))
         self.noise_std = group.noise_std
         self.event_share = 0.0
 
@@ -510,9 +513,10 @@ class _PowerLawPart:
         return self.group.noise(a, b)[self._inside]
 
     def binned(self, a: float, b: float) -> np.ndarray:
+        """Bin means, freed of the log-mean's bias (the fit takes their log)."""
         power = self.power(a, b)
         clean = np.maximum(power - self.noise(a, b), 1e-3 * power)
-        return self.bins.mean(clean) / self.group.scale
+        return self.bins.mean(clean) / self.group.scale * self._unbias
 
     def usable(self, a: float, b: float) -> np.ndarray:
         return self.bins.mean(self.noise(a, b)) < NOISE_SHARE * self.bins.mean(self.power(a, b))
