@@ -8,10 +8,13 @@ car (:func:`road_env.calibration.calibrate`) and writes the calibrated gain file
 from __future__ import annotations
 
 import argparse
+import contextlib
 import glob
+import multiprocessing
 import os
 import re
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -70,7 +73,8 @@ many drives (--fleet): every --input is read in blocks and streamed through spec
   vary within a drive, windows whose speed varies by over 5 %, with the tyre off the road
   or with a road event are left out and counted); blind only (no --profile, no --plot);
   from speed bins 1.3x apart, the speed criterion, else the power-law prior and its
-  refusal. Progress per file on stderr.
+  refusal. --jobs N reads N files at once in worker processes. Progress per file on
+  stderr.
 profile CSV: header time,road (s, m), the input's time base, every sample of it; one
   --profile per --input.
 
@@ -94,6 +98,8 @@ exit status: 0 done; 2 bad arguments, files, gain file or CSV header (a missing 
   UNRELIABLE in its provenance; 4 I/O error.
 """
 
+#: Largest --jobs (worker processes reading drive files at once).
+MAX_JOBS = 64
 #: Largest --budget: each evaluation simulates every drive (about 10 ms for a 12 s drive),
 #: so this is hours already.
 MAX_BUDGET = 100_000
@@ -156,6 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--fleet", action="store_true",
                         help="many drives: stream every --input through spectra per speed "
                              "bin (bounded memory, the speed may vary within a drive)")
+    parser.add_argument("--jobs", type=bounded_int(1, MAX_JOBS), default=1, metavar="N",
+                        help="with --fleet: read N files at once, each in a worker process, "
+                             "and add their spectra (default 1)")
     parser.add_argument("--quiet", action="store_true", help="no progress or summary")
     return parser
 
@@ -428,6 +437,21 @@ def _main(args: argparse.Namespace) -> int:
 FLEET_BLOCK_ROWS = 65536
 
 
+class _Quiet:
+    """A progress stage that says nothing (a worker process's)."""
+
+    def status(self, message: str) -> None:
+        pass
+
+
+def _accumulate_file(path: str, fs: float, start: tuple[float, float], mu_per_ms: float,
+                     noise: float | None, speed: float | None
+                     ) -> tuple[SpectralAccumulator, int]:
+    """One drive file's own accumulator (a worker's job under --jobs) and its rows."""
+    accumulator = SpectralAccumulator(fs, start, mu_per_ms, noise_std=noise)
+    return accumulator, _stream_drive(path, accumulator, speed, _Quiet())
+
+
 def _check_fleet_arguments(args: argparse.Namespace) -> list[int]:
     """The arguments of --fleet, before anything is read: no --profile, no --plot, no input
     twice or an output; the inputs' sizes (for the progress)."""
@@ -552,14 +576,33 @@ def _fleet_main(args: argparse.Namespace) -> int:
             StagedFiles() as staged:
         start = _read_start(args.gains)
         car = start.car
-        accumulator = SpectralAccumulator(start.sample_rate_hz,
-                                          (car.ms / car.kt, car.mu / car.kt),
-                                          car.mu / car.ms, noise_std=args.noise)
-        for path, size in zip(args.input, sizes, strict=True):
-            with progress.stage(f"read {path}", cost=max(float(size), 1.0)) as stage:
-                rows = _stream_drive(path, accumulator, args.speed, stage)
-                stage.done(f"{path}: {rows / start.sample_rate_hz / 60:.3g} min; "
-                           f"{accumulator.counts['kept']} windows kept so far")
+        setup = (start.sample_rate_hz, (car.ms / car.kt, car.mu / car.kt), car.mu / car.ms,
+                 args.noise)
+        accumulator = SpectralAccumulator(*setup[:3], noise_std=args.noise)
+        jobs = min(args.jobs, len(args.input))
+        if jobs > 1 and "-" in args.input:
+            raise UsageError("--jobs: standard input (--input -) is read in this process; "
+                             "give --jobs 1")
+        with contextlib.ExitStack() as stack:
+            pool = None
+            if jobs > 1:  # each file into its own accumulator, added in the inputs' order
+                pool = stack.enter_context(ProcessPoolExecutor(
+                    jobs, mp_context=multiprocessing.get_context("spawn")))
+                futures = [pool.submit(_accumulate_file, path, *setup, args.speed)
+                           for path in args.input]
+            for k, (path, size) in enumerate(zip(args.input, sizes, strict=True)):
+                with progress.stage(f"read {path}", cost=max(float(size), 1.0)) as stage:
+                    if pool is None:
+                        rows = _stream_drive(path, accumulator, args.speed, stage)
+                    else:
+                        try:
+                            part, rows = futures[k].result()
+                        except BaseException:
+                            pool.shutdown(wait=False, cancel_futures=True)
+                            raise
+                        accumulator.merge(part)
+                    stage.done(f"{path}: {rows / start.sample_rate_hz / 60:.3g} min; "
+                               f"{accumulator.counts['kept']} windows kept so far")
         with progress.stage("fit", cost=total * 0.1) as stage:
             try:
                 result = calibrate_fleet(start, accumulator, method=args.method,

@@ -294,3 +294,25 @@ def test_cli_one_speed_on_an_iso_road_takes_the_power_law(drive_files, capsys):
                      str(drive_files / "drive_1.csv"), "--output", str(output)]) == 0
     assert "power law over" in capsys.readouterr().err
     assert read_gain_file(output).tyre_force.a == pytest.approx(CAR.ms / CAR.kt, rel=0.08)
+
+
+@pytest.mark.slow
+def test_cli_jobs_add_the_files_spectra_to_the_same_answer(drive_files, tmp_path, capsys):
+    start = str(drive_files / "start.json")
+    pattern = str(drive_files / "drive_*.csv")
+    one, two = tmp_path / "one.json", tmp_path / "two.json"
+    assert cli.main(["--gains", start, "--fleet", "--quiet", "--input", pattern,
+                     "--output", str(one)]) == 0
+    assert cli.main(["--gains", start, "--fleet", "--quiet", "--jobs", "2", "--input",
+                     pattern, "--output", str(two)]) == 0
+    a, b = read_gain_file(one).tyre_force, read_gain_file(two).tyre_force
+    assert b.a == pytest.approx(a.a, rel=1e-9) and b.b == pytest.approx(a.b, rel=1e-9)
+    lines = (drive_files / "drive_1.csv").read_text().splitlines(keepends=True)
+    lines[700] = "x" + lines[700]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("".join(lines))
+    assert cli.main(["--gains", start, "--fleet", "--quiet", "--jobs", "2", "--input",
+                     str(drive_files / "drive_0.csv"), "--input", str(bad), "--output",
+                     str(tmp_path / "never.json")]) == 3
+    assert "bad.csv: line 701" in capsys.readouterr().err
+    assert not (tmp_path / "never.json").exists()
