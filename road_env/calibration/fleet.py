@@ -33,7 +33,14 @@ the log-mean's bias removed); from one speed, the power-law prior of
 :mod:`road_env.calibration.blind` with its refusal
 (:func:`road_env.calibration.reliability.blind_problems`). The stated sigma is the fit's
 or, where larger, the delete-one jackknife's over :data:`REPLICAS` replicas of the drives
-(a drive's replica set by its name), which holds the road-to-road scatter.
+(a drive's replica set by its name), which holds the road-to-road scatter; plus, in
+quadrature, how far the ratios move with one degree less of shape freedom (roads whose
+kind goes with the speed, which every replica sees alike). A ratio stated beyond
+:data:`MAX_SIGMA` is refused. :func:`calibrate_fleet` makes the gain file.
+
+Measured (``benchmarks/bench_fleet_calibration.py``; ``docs/guide/calibration.md``): 0.3-0.6 s
+per hour of 500 Hz data in memory on one core, 2.7 s per hour from CSV (1.9 x parsing
+alone); 35 of 36 ratios within 2 sigma on 18 fleets of 1 h.
 """
 
 from __future__ import annotations
@@ -441,6 +448,10 @@ class SpeedGroup:
         Windows averaged.
     response : numpy.ndarray
         The double integrator's response at ``frequencies``.
+    fs, noise_std, taper_energy : float
+        Sample rate (Hz), accelerometer noise (m/s^2) and the window's ``sum w^2``.
+    name : str
+        For messages.
     """
 
     speed: float
