@@ -12,7 +12,10 @@
 * :func:`retune_gains` -- the observer's gains re-tuned for a calibrated car;
   :func:`retune_switched_kalman` -- the switched fixed-lag smoother (the damper's
   asymmetry carried) tuned for it; :func:`validation_error` -- a gain file's runtime error
-  on the surveyed drives.
+  on the surveyed drives;
+* many drives: :class:`SpectralAccumulator` (hours of drives streamed into spectra per
+  speed bin, bounded memory, mergeable), :func:`fit_fleet` and :func:`calibrate_fleet`
+  (the ratios and the gain file from it).
 
 The command line is ``python -m road_env.calibrate``.
 """
@@ -25,6 +28,12 @@ from road_env.calibration.blind import (
 )
 from road_env.calibration.calibrate import Calibration, UnreliableCalibration, calibrate
 from road_env.calibration.drives import CalibrationError, Drive
+from road_env.calibration.fleet import (
+           FleetFit,
+           SpectralAccumulator,
+           calibrate_fleet,
+           fit_fleet,
+)
 from road_env.calibration.identify import CarIdentification, identify_car
 from road_env.calibration.reference import (
            CarRatioBounds,
@@ -49,16 +58,20 @@ __all__ = [
            "CarIdentification",
            "CarRatioBounds",
            "Drive",
+           "FleetFit",
            "GainRetune",
            "KalmanRetune",
            "ObserverReferenceFit",
            "ReferenceFit",
+           "SpectralAccumulator",
            "SpectralFit",
            "SuspensionFit",
            "UnreliableCalibration",
            "calibrate",
+           "calibrate_fleet",
            "car_from_ratios",
            "car_ratios",
+           "fit_fleet",
            "fit_suspension_ratios",
            "fit_tyre_ratios",
            "identify_car",
