@@ -154,6 +154,8 @@ def test_one_speed_takes_the_power_law_prior():
     fit = fit_fleet(acc, START, modes_hz=CAR.undamped_natural_frequencies())
     assert fit.method == "power law" and fit.spectrum is not None
     assert fit.a == pytest.approx(CAR.ms / CAR.kt, rel=0.1)
+    # the bent baseline's fit rides along, as for whole drives; a power-law road keeps it near
+    assert fit.spectrum.bent is not None and max(map(abs, fit.spectrum.prior_shift)) < 2.5
 
 
 # -- the command line ------------------------------------------------------------------------

@@ -60,6 +60,7 @@ from road_env.calibration.blind import (
     NOISE_SHARE,
     SpectralFit,
     _fit_parts,
+    _prior_shift,
     prior_band,
 )
 from road_env.calibration.calibrate import Calibration, UnreliableCalibration, _physical_b
@@ -682,6 +683,12 @@ def _fit_groups(groups: list[SpeedGroup], start: tuple[float, float]
     parts = [_PowerLawPart(g) for g in groups]
     names = tuple(SimpleNamespace(name=g.name) for g in groups)
     fit = _fit_parts(parts, names, *start)
+    try:  # the prior shift, as for whole drives (blind_problems refuses a bent road by it)
+        bent = _fit_parts(parts, names, *start, bend=True)
+    except (ValueError, np.linalg.LinAlgError):
+        bent = None
+    if bent is not None:
+        fit = replace(fit, bent=bent, prior_shift=_prior_shift(fit, bent))
     return "power law", fit.a, fit.b, fit.a_std, fit.b_std, fit.residual_db, fit
 
 
