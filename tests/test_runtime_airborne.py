@@ -64,6 +64,13 @@ def band_error(rows, road, keep):
     return float(np.sqrt(np.sum(error[keep] ** 2) / np.sum(truth[keep] ** 2)))
 
 
+
+def write_log(path, times: np.ndarray, accel: np.ndarray) -> None:
+    """A both-sensor log in the runtime's CSV format."""
+    path.write_text("time,sprung_accel,unsprung_accel\n" + "".join(
+        f"{t!r},{s!r},{u!r}\n" for t, (s, u) in zip(times.tolist(), accel.tolist(),
+                                                    strict=True)))
+
 def test_bridge_fill_known_answers():
     u = np.array([0.25, 0.5, 0.75])
     # Below the tyre (5 m): the mean of the chord 4 -> 1 and the fall to the landing level.
@@ -265,9 +272,7 @@ def test_cli_writes_the_column_and_the_share(tmp_path, capsys, flying):
     accel, times, _, _ = flying
     gains, source = tmp_path / "g.json", tmp_path / "in.csv"
     write_gain_file(gains, GAINS)
-    source.write_text("time,sprung_accel,unsprung_accel\n" + "".join(
-        f"{t!r},{s!r},{u!r}\n" for t, (s, u) in zip(times.tolist(), accel.tolist(),
-                                                    strict=True)))
+    write_log(source, times, accel)
     expected, recoverer = run(GAINS, accel, times, airborne_column=True)
     marked = tmp_path / "marked.csv"
     assert main(["--gains", str(gains), "--input", str(source), "--output", str(marked),
@@ -299,9 +304,7 @@ def test_condition_flags_segments_from_the_runtimes_column(tmp_path, capsys, fly
     accel, times, _, truth = flying
     gains, log = tmp_path / "g.json", tmp_path / "log.csv"
     write_gain_file(gains, GAINS)
-    log.write_text("time,sprung_accel,unsprung_accel\n" + "".join(
-        f"{t!r},{s!r},{u!r}\n" for t, (s, u) in zip(times.tolist(), accel.tolist(),
-                                                    strict=True)))
+    write_log(log, times, accel)
     assert condition(["--gains", str(gains), "--input", str(log), "--out",
                       str(tmp_path / "out"), "--speed", "8", "--segment", "10",
                       "--no-figure"]) == 0
@@ -347,9 +350,7 @@ def test_batch_summary_gives_the_share_of_airborne_samples(tmp_path, flying):
     accel, times, _, _ = flying
     gains, log = tmp_path / "g.json", tmp_path / "log.csv"
     write_gain_file(gains, GAINS)
-    log.write_text("time,sprung_accel,unsprung_accel\n" + "".join(
-        f"{t!r},{s!r},{u!r}\n" for t, (s, u) in zip(times.tolist(), accel.tolist(),
-                                                    strict=True)))
+    write_log(log, times, accel)
     expected, _ = run(GAINS, accel, times, airborne_column=True)  # (the log as is)
     assert batch(["--gains", str(gains), "--inputs", str(log), "--out", str(tmp_path / "out"),
                   "--speed", "8", "--segment", "10", "--quiet"]) == 0

@@ -8,6 +8,7 @@ import pytest
 import scipy.signal
 from hypothesis import given
 from hypothesis import strategies as st
+from runtime_helpers import run_in_chunks
 
 import road_env
 from road_env.gainfile import GainFile, read_gain_file, write_gain_file
@@ -38,16 +39,6 @@ def columns(name, accel):
     return accel if name == "both" else accel[:, :1]
 
 
-def run(gain_file, accel, times, sizes):
-    recoverer = StreamingRecoverer(gain_file)
-    pieces, start = [], 0
-    for size in [*sizes, len(times)]:
-        stop = min(start + size, len(times))
-        pieces.append(recoverer.push(accel[start:stop], times[start:stop]))
-        start = stop
-    return np.vstack([*pieces, recoverer.finish()])
-
-
 def expected(gain_file, accel):
     """The offline computation: the fixed-lag smoother, then the runtime's high-pass of
     the latency the lag leaves."""
@@ -64,7 +55,7 @@ def test_stream_equals_the_offline_smoother_after_the_filter(drive, name):
     gain_file = GAIN_FILES[name]
     accel, times = drive
     accel = columns(name, accel)
-    rows = run(gain_file, accel, times, [1, 1, 500, 1, 333] * 2)
+    rows = run_in_chunks(gain_file, accel, times, [1, 1, 500, 1, 333] * 2)
     want = expected(gain_file, accel)
     np.testing.assert_array_equal(rows[:, 0], times)
     np.testing.assert_allclose(rows[:, 1], want, rtol=0, atol=1e-13)
@@ -84,11 +75,11 @@ def test_latency_is_the_high_pass_s_the_lag_inside_it():
 def test_output_does_not_depend_on_chunking(drive, name, sizes):
     accel, times = drive
     accel = columns(name, accel)
-    whole = run(GAIN_FILES[name], accel, times, [])
-    chunked = run(GAIN_FILES[name], accel, times, sizes)
+    whole = run_in_chunks(GAIN_FILES[name], accel, times, [])
+    chunked = run_in_chunks(GAIN_FILES[name], accel, times, sizes)
     assert chunked.shape == whole.shape == (len(times), 2)
     np.testing.assert_allclose(chunked, whole, rtol=0, atol=1e-13)
-    np.testing.assert_array_equal(run(GAIN_FILES[name], accel, times, sizes), chunked)
+    np.testing.assert_array_equal(run_in_chunks(GAIN_FILES[name], accel, times, sizes), chunked)
 
 
 @pytest.mark.parametrize(("name", "split"), [("linear-phase", 700), ("causal", 31),
@@ -97,7 +88,7 @@ def test_save_and_resume_equals_one_run_bit_for_bit(tmp_path, drive, name, split
     gain_file = GAIN_FILES[name]
     accel, times = drive
     accel = columns(name, accel)
-    whole = run(gain_file, accel, times, [split, 1])
+    whole = run_in_chunks(gain_file, accel, times, [split, 1])
     first = StreamingRecoverer(gain_file)
     rows = [first.push(accel[:split], times[:split])]
     path = tmp_path / "state.json"
@@ -112,7 +103,7 @@ def test_save_and_resume_equals_one_run_bit_for_bit(tmp_path, drive, name, split
 def test_a_stream_shorter_than_the_lag(drive):
     accel, times = drive
     accel = accel[:40, :1]
-    rows = run(GAIN_FILES["causal"], accel, times[:40], [3])
+    rows = run_in_chunks(GAIN_FILES["causal"], accel, times[:40], [3])
     np.testing.assert_array_equal(rows[:, 0], times[:40])
     np.testing.assert_allclose(rows[:, 1], expected(GAIN_FILES["causal"], accel), rtol=0,
                                atol=1e-14)
@@ -165,7 +156,7 @@ def test_cli_runs_a_kalman_gain_file(tmp_path, capsys, drive):
     assert main(["--gains", str(gains), "--input", str(source), "--output", str(sink)]) == 0
     lines = sink.read_text().splitlines()
     out = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
-    np.testing.assert_array_equal(out, run(GAIN_FILES["linear-phase"], accel, times, []))
+    np.testing.assert_array_equal(out, run_in_chunks(GAIN_FILES["linear-phase"], accel, times, []))
     assert f"{len(times)} samples in, {len(times)} rows out" in capsys.readouterr().err
 
 

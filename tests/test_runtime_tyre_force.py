@@ -7,6 +7,7 @@ import pytest
 import scipy.signal
 from hypothesis import given
 from hypothesis import strategies as st
+from runtime_helpers import run_in_chunks
 
 import road_env
 from road_env.gainfile import GainFile, read_gain_file, write_gain_file
@@ -32,21 +33,11 @@ def drive():
     return accel, np.arange(accel.shape[0]) / FS
 
 
-def run(gain_file, accel, times, sizes):
-    recoverer = StreamingRecoverer(gain_file)
-    pieces, start = [], 0
-    for size in [*sizes, len(times)]:
-        stop = min(start + size, len(times))
-        pieces.append(recoverer.push(accel[start:stop], times[start:stop]))
-        start = stop
-    return np.vstack([*pieces, recoverer.finish()])
-
-
 @pytest.mark.parametrize("name", ["linear-phase", "causal"])
 def test_stream_equals_the_offline_recovery_after_the_filter(drive, name):
     gain_file = GAIN_FILES[name]
     accel, times = drive
-    rows = run(gain_file, accel, times, [1, 1, 500, 1, 333] * 3)
+    rows = run_in_chunks(gain_file, accel, times, [1, 1, 500, 1, 333] * 3)
     recovered = RECOVERY.recover(accel.T, FS)
     if name == "causal":
         expected = scipy.signal.sosfilt(gain_file.highpass.sos(FS), recovered)
@@ -62,13 +53,13 @@ def test_stream_equals_the_offline_recovery_after_the_filter(drive, name):
 @pytest.mark.parametrize("sizes", [[1] * 50, [7, 1, 1200, 3], [999, 1000]])
 def test_output_does_not_depend_on_chunking(drive, name, sizes):
     accel, times = drive
-    whole = run(GAIN_FILES[name], accel, times, [])
-    chunked = run(GAIN_FILES[name], accel, times, sizes)
+    whole = run_in_chunks(GAIN_FILES[name], accel, times, [])
+    chunked = run_in_chunks(GAIN_FILES[name], accel, times, sizes)
     assert chunked.shape == whole.shape == (len(times), 2)
     # Same to rounding: one sample at a time runs plain float arithmetic, blocks a
     # block recursion (as for the observer).
     np.testing.assert_allclose(chunked, whole, rtol=0, atol=1e-13)
-    repeat = run(GAIN_FILES[name], accel, times, sizes)
+    repeat = run_in_chunks(GAIN_FILES[name], accel, times, sizes)
     np.testing.assert_array_equal(repeat, chunked)
 
 
@@ -76,7 +67,7 @@ def test_output_does_not_depend_on_chunking(drive, name, sizes):
 def test_save_and_resume_equals_one_run_bit_for_bit(tmp_path, drive, name, split):
     gain_file = GAIN_FILES[name]
     accel, times = drive
-    whole = run(gain_file, accel, times, [split, 1])
+    whole = run_in_chunks(gain_file, accel, times, [split, 1])
     first = StreamingRecoverer(gain_file)
     rows = [first.push(accel[:split], times[:split])]
     path = tmp_path / "state.json"
@@ -143,7 +134,7 @@ def test_cli_runs_a_tyre_force_gain_file(tmp_path, capsys, drive):
     lines = sink.read_text().splitlines()
     assert lines[0] == "time,road"
     out = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
-    np.testing.assert_array_equal(out, run(GAIN_FILES["linear-phase"], accel, times, []))
+    np.testing.assert_array_equal(out, run_in_chunks(GAIN_FILES["linear-phase"], accel, times, []))
     assert f"{len(times)} samples in, {len(times)} rows out" in capsys.readouterr().err
 
 

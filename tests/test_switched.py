@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import scipy.signal
+from runtime_helpers import run_in_chunks
 
 import road_env
 from road_env import switched
@@ -98,21 +99,11 @@ def test_it_beats_the_linear_smoother_on_an_asymmetric_damper(drive):
     assert err_switched < 0.6 * err_linear, (err_switched, err_linear)
 
 
-def run(gain_file, accel, times, sizes):
-    recoverer = StreamingRecoverer(gain_file)
-    pieces, start = [], 0
-    for size in [*sizes, len(times)]:
-        stop = min(start + size, len(times))
-        pieces.append(recoverer.push(accel[start:stop], times[start:stop]))
-        start = stop
-    return np.vstack([*pieces, recoverer.finish()])
-
-
 def test_stream_is_chunk_invariant_and_the_offline_smoother(drive):
     accel = drive[1][:1, :1200].T.copy()
     times = np.arange(accel.shape[0]) / FS
-    whole = run(SWITCHED, accel, times, [])
-    chunked = run(SWITCHED, accel, times, [1, 1, 7, 300, 1, 150])
+    whole = run_in_chunks(SWITCHED, accel, times, [])
+    chunked = run_in_chunks(SWITCHED, accel, times, [1, 1, 7, 300, 1, 150])
     np.testing.assert_allclose(chunked, whole, rtol=0, atol=1e-13)
     from road_env.linear_phase import linear_phase_filter
     want = linear_phase_filter(SWITCHED.kalman.smooth(accel.T), SWITCHED.highpass, FS,
@@ -125,7 +116,7 @@ def test_save_and_resume_equals_one_run_bit_for_bit(tmp_path, drive):
     accel = drive[1][:1, :900].T.copy()
     times = np.arange(accel.shape[0]) / FS
     split = 333
-    whole = run(SWITCHED, accel, times, [split, 1])
+    whole = run_in_chunks(SWITCHED, accel, times, [split, 1])
     first = StreamingRecoverer(SWITCHED)
     rows = [first.push(accel[:split], times[:split])]
     path = tmp_path / "state.json"
@@ -189,7 +180,7 @@ def test_calibrate_writes_the_switched_smoother_when_it_wins():
     for name, gain_file in (("observer", calibrate(
             start, [Drive(accel[:1], FS, "sprung", 15.0, road, name="s")], retune_budget=40,
             switched_budget=0).gain_file), ("kalman", result.gain_file)):
-        rows = run(gain_file, test_accel[:1].T.copy(), times, [])
+        rows = run_in_chunks(gain_file, test_accel[:1].T.copy(), times, [])
         errors[name] = band_error(rows[:, 1], test_road)
     assert errors["kalman"] < 0.8 * errors["observer"], errors
     # A causal START (no latency) keeps the observer: the smoother's lag would add one.
