@@ -19,15 +19,21 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.interpolate
 import scipy.signal
 
 from road_env.calibration.blind import wheel_travel
-from road_env.calibration.drives import MIN_REFERENCE_DURATION_S, Drive, check_drives
+from road_env.calibration.drives import (
+    MIN_REFERENCE_DURATION_S,
+    CalibrationError,
+    Drive,
+    check_drives,
+)
+from road_env.calibration.liftoff import airborne_mask, spread_mask
 from road_env.calibration.spectra import accelerometer_noise_std
 from road_env.filters import HighPass
 from road_env.gains import _check_range, _LogBox
 from road_env.observer import RecoveryObserver
-from road_env.plants.base import GRAVITY
 from road_env.statespace import quarter_car_model, sensor_names
 from road_env.vehicle import QuarterCar
 
@@ -79,8 +85,41 @@ def _band_filter(highpass: HighPass, fs: float) -> tuple[np.ndarray, float, floa
     return sos, float(np.mean(power)), float(np.mean(power / (2 * np.pi * freqs) ** 2))
 
 
+def _low_filter(fs: float) -> tuple[np.ndarray, float]:
+    """The gapped fit's zero-phase low-pass at :data:`LOWPASS_HZ` (no high-pass: its
+    B-spline takes that place) and the white-noise power it passes per unit variance."""
+    sos = scipy.signal.butter(4, min(LOWPASS_HZ, 0.4 * fs), fs=fs, output="sos")
+    freqs = np.fft.rfftfreq(1 << 16, 1.0 / fs)[1:]
+    _, response = scipy.signal.sosfreqz(sos, worN=freqs, fs=fs)
+    return sos, float(np.mean(np.abs(response) ** 4))
+
+
+def _spline_basis(n: int, fs: float, knot_s: float) -> np.ndarray:
+    """Cubic B-splines over ``n`` samples with knots every about ``knot_s`` seconds,
+    ``(n, n_basis)``: the slow part of ``zr - zu`` (integration constants, the double
+    integral's drift, the road's long waves) that the band-pass's high-pass removes."""
+    t = np.arange(n) / fs
+    inner = np.linspace(0.0, t[-1], max(round(t[-1] / knot_s), 1) + 1)
+    knots = np.concatenate([[0.0] * 3, inner, [t[-1]] * 3])
+    return scipy.interpolate.BSpline.design_matrix(t, knots, 3).toarray()
+
+
+def _contact(loads: list[np.ndarray], coef: np.ndarray, sigmas: list[float],
+             fs: float) -> list[np.ndarray]:
+    """Per drive, the samples in contact with the road at ratios ``coef``: the airborne
+    test of :func:`road_env.calibration.liftoff.airborne_mask` at ``mu/ms = b/a`` (its
+    load and noise margins), widened by :data:`~road_env.calibration.liftoff.MARGIN_S`
+    (the low-pass spreads a lift-off over its neighbours)."""
+    mu_per_ms = float(coef[1] / coef[0])
+    if not (math.isfinite(mu_per_ms) and mu_per_ms > 0):
+        raise CalibrationError(f"the tyre fit gave ms/kt {coef[0]:.3g}, mu/kt {coef[1]:.3g} "
+                               f"s^2: not a car; the drive does not show the tyre")
+    return [~spread_mask(airborne_mask(load, mu_per_ms, noise_std=sigma), fs)
+            for load, sigma in zip(loads, sigmas, strict=True)]
+
+
 def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
-                          highpass: HighPass | None = None, iterations: int = 3,
+                          highpass: HighPass | None = None, iterations: int = 8,
                           noise_std: float | None = None) -> ReferenceFit:
     """``ms/kt`` and ``mu/kt`` by least squares against surveyed profiles.
 
@@ -90,6 +129,13 @@ def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
     (errors in the regressors); its expected share of the normal equations is removed
     (the noise level estimated as :func:`road_env.calibration.spectra.accelerometer_noise_std`
     does, or ``noise_std``).
+
+    Where the tyre leaves the road (:func:`road_env.calibration.liftoff.airborne_mask`
+    at the fitted ``mu/ms``, mask and fit iterated to a fixed point), the identity fails
+    and a high-pass would spread each flight's error over a second of good samples
+    around it. The fit then runs on the contact samples alone: low-passed only, the
+    high-pass's job done by a cubic B-spline in time (knots every ``0.5 / cutoff_hz``
+    seconds) fitted jointly, which needs no contiguous data (:data:`GAPPED_FLOOR`).
 
     Raises
     ------
@@ -103,6 +149,7 @@ def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
     sos, noise_share, integral_share = _band_filter(highpass, fs)
     targets, regressors, loads, noise_bias = [], [], [], np.zeros((2, 2))
     cross_bias = np.zeros(2)
+    sigmas, raws, windows = [], [], []
     for drive in drives:
         sprung, unsprung = drive.accelerations
         edge = min(round(EDGE_S * drive.fs), drive.n_samples // 4)
@@ -111,33 +158,102 @@ def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
         rows = scipy.signal.sosfiltfilt(sos, raw, axis=-1, padtype=None)[:, window]
         targets.append(rows[0])
         regressors.append(rows[1:].T)
-        loads.append(raw[1:, window].T)
+        loads.append(raw[1:, window])
         sigma = accelerometer_noise_std(sprung, drive.fs) if noise_std is None else noise_std
         n = window.stop - window.start
         noise_bias += n * sigma ** 2 * noise_share * np.eye(2)
         # y holds -I2(noise of zu''), the b column that noise: they correlate.
         cross_bias[1] += n * sigma ** 2 * integral_share
-    y, x, raw = np.concatenate(targets), np.concatenate(regressors), np.concatenate(loads)
-    keep = np.ones(y.shape, dtype=bool)
+        sigmas.append(float(sigma))
+        raws.append(raw)
+        windows.append(window)
+    y, x = np.concatenate(targets), np.concatenate(regressors)
+    coef = np.linalg.solve(x.T @ x - noise_bias, x.T @ y - cross_bias)
+    contact = _contact(loads, coef, sigmas, fs)
+    if all(keep.all() for keep in contact):  # no lift-off: the band-pass fit stands
+        residual = y - x @ coef
+        dof = max(y.size - 2, 1)
+        # Band-passed samples are correlated: count the independent ones (2 per Hz of band).
+        independent = max(2.0 * (min(LOWPASS_HZ, 0.4 * fs) - highpass.cutoff_hz) / fs, 1e-3)
+        cov = float(residual @ residual) / dof / independent * np.linalg.inv(x.T @ x)
+        return ReferenceFit(float(coef[0]), float(coef[1]), float(math.sqrt(cov[0, 0])),
+                            float(math.sqrt(cov[1, 1])),
+                            float(np.sqrt(np.mean(residual ** 2))), 0.0)
+    return _gapped_fit(raws, windows, loads, sigmas, contact, fs, highpass, iterations)
+
+
+#: Relative one-sigma floor of the gapped fit's ratios: the part of its error the noise
+#: does not explain. The first-order-hold double integral's ``dt^2/12`` correction fails
+#: at each take-off and landing (``zu''`` jumps there), and the low-pass spreads what is
+#: left of each flight past the margin: on noise-free drives of the KRC courses
+#: (0.1-43 % airborne, ``docs/guide/calibration.md``) the ratios came out up to 0.25 %
+#: off, 2-7 of the residual's sigmas.
+GAPPED_FLOOR = 0.003
+#: Seconds per block of the gapped fit's sandwich covariance (its residuals are
+#: correlated over the low-pass's and the spline's spans).
+BLOCK_S = 0.5
+
+
+def _gapped_fit(raws: list[np.ndarray], windows: list[slice], loads: list[np.ndarray],
+                sigmas: list[float], contact: list[np.ndarray], fs: float,
+                highpass: HighPass, iterations: int) -> ReferenceFit:
+    """The contact samples' fit of :func:`reference_tyre_ratios`, iterated with its mask."""
+    low, noise_share = _low_filter(fs)
+    knot_s = 0.5 / highpass.cutoff_hz
+    ys, xs, bases = [], [], []
+    for raw, window in zip(raws, windows, strict=True):
+        rows = scipy.signal.sosfiltfilt(low, raw, axis=-1)[:, window]
+        ys.append(rows[0])
+        xs.append(rows[1:].T)
+        bases.append(_spline_basis(rows.shape[1], fs, knot_s))
+
+    def solve(keeps: list[np.ndarray]):
+        """Ratios, residual and the regressors with the splines projected out."""
+        parts, residuals, coefs = [], [], []
+        gram, moment = np.zeros((2, 2)), np.zeros(2)
+        for y, x, basis, keep, sigma in zip(ys, xs, bases, keeps, sigmas, strict=True):
+            b = basis[keep][:, np.any(basis[keep] != 0, axis=0)]
+            # Frisch-Waugh: the splines projected out of target and regressors.
+            q, _ = np.linalg.qr(b)
+            yk, xk = y[keep], x[keep]
+            yt, xt = yk - q @ (q.T @ yk), xk - q @ (q.T @ xk)
+            gram += xt.T @ xt - keep.sum() * sigma ** 2 * noise_share * np.eye(2)
+            moment += xt.T @ yt
+            parts.append((yt, xt, keep))
+        coefs = np.linalg.solve(gram, moment)
+        for yt, xt, keep in parts:
+            residuals.append((yt - xt @ coefs, xt, keep))
+        return coefs, residuals
+
     for _ in range(iterations):
-        share = keep.mean()
-        coef = np.linalg.solve(x[keep].T @ x[keep] - share * noise_bias,
-                               x[keep].T @ y[keep] - share * cross_bias)
-        # kt (zr - zu) = ms zs'' + mu zu'' below -(ms + mu) g: the tyre is off the road.
-        airborne = raw @ coef < -(coef[0] + coef[1]) * GRAVITY
-        # The band-pass spreads a lift-off over its neighbours: drop 20 ms either side.
-        spread = np.convolve(airborne, np.ones(2 * round(0.02 * fs) + 1), mode="same") > 0
-        if np.array_equal(~spread, keep):
+        coef, residuals = solve(contact)
+        again = _contact(loads, coef, sigmas, fs)
+        if all(np.array_equal(a, b) for a, b in zip(again, contact, strict=True)):
             break
-        keep = ~spread
-    residual = y[keep] - x[keep] @ coef
-    dof = max(int(keep.sum()) - 2, 1)
-    # Band-passed samples are correlated: count the independent ones (2 per Hz of band).
-    independent = max(2.0 * (min(LOWPASS_HZ, 0.4 * fs) - highpass.cutoff_hz) / fs, 1e-3)
-    cov = float(residual @ residual) / dof / independent * np.linalg.inv(x[keep].T @ x[keep])
-    return ReferenceFit(float(coef[0]), float(coef[1]), float(math.sqrt(cov[0, 0])),
-                        float(math.sqrt(cov[1, 1])),
-                        float(np.sqrt(np.mean(residual ** 2))), float(1.0 - keep.mean()))
+        contact = again
+    kept = sum(int(keep.sum()) for keep in contact)
+    if kept < 10 * len(bases[0][0]):
+        raise CalibrationError(f"only {kept / fs:.3g} s of the drives keep the tyre on the "
+                               f"road: too little to fit the tyre")
+    # Sandwich covariance over blocks of correlated residuals.
+    block = max(round(BLOCK_S * fs), 1)
+    gram, scores, squares = np.zeros((2, 2)), [], 0.0
+    for residual, xt, keep in residuals:
+        gram += xt.T @ xt
+        ids = np.flatnonzero(keep) // block
+        score = np.zeros((int(ids.max()) + 1, 2))
+        np.add.at(score, ids, xt * residual[:, None])
+        scores.append(score[np.any(score != 0, axis=1)])
+        squares += float(residual @ residual)
+    score = np.concatenate(scores)
+    bread = np.linalg.inv(gram)
+    n_blocks = score.shape[0]
+    cov = bread @ (score.T @ score) @ bread * n_blocks / max(n_blocks - 2, 1)
+    a_std = math.hypot(math.sqrt(cov[0, 0]), GAPPED_FLOOR * coef[0])
+    b_std = math.hypot(math.sqrt(cov[1, 1]), GAPPED_FLOOR * coef[1])
+    total = sum(keep.size for keep in contact)
+    return ReferenceFit(float(coef[0]), float(coef[1]), a_std, b_std,
+                        math.sqrt(squares / max(kept, 1)), float(1.0 - kept / total))
 
 
 @dataclass(frozen=True)
