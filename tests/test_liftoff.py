@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import road_env
-from road_env.calibration import Drive, calibrate
+from road_env.calibration import Drive, calibrate, reference_tyre_ratios
 from road_env.calibration.liftoff import airborne_mask, airborne_share, spread_mask
+from road_env.calibration.spectra import accelerometer_noise_std
 from road_env.gainfile import GainFile
 from road_env.plants import NonlinearQuarterCar
 from road_env.vehicle import THESIS_CAR, QuarterCar
@@ -49,6 +50,20 @@ def test_no_lift_off_on_a_smooth_road():
     assert not airborne_mask(rs.measured[0], HOPPER.mu / HOPPER.ms, noise_std=0.05).any()
 
 
+def test_the_mask_needs_the_identified_mu_per_ms(rough):
+    """With the sprung channel's noise (the unsprung one's is an upper bound here), the
+    start car's mu/ms misses most of the flights; the reference tyre fit's finds them."""
+    rs, truth = rough
+    sigma = accelerometer_noise_std(rs.measured[0][0], rs.fs)
+    assert sigma < 0.1 * accelerometer_noise_std(rs.measured[0][1], rs.fs)
+    start = airborne_mask(rs.measured[0], THESIS_CAR.mu / THESIS_CAR.ms, noise_std=sigma)
+    assert np.mean(start[truth]) < 0.2
+    fit = reference_tyre_ratios([Drive(rs.measured[0], rs.fs, "both", 8.0, rs.road[0])])
+    assert fit.b / fit.a == pytest.approx(HOPPER.mu / HOPPER.ms, rel=0.02)
+    found = airborne_mask(rs.measured[0], fit.b / fit.a, noise_std=sigma)
+    assert np.mean(found[truth]) > 0.98 and found.sum() <= 1.05 * truth.sum()
+
+
 def test_spread_and_bad_input():
     mask = np.zeros(100, dtype=bool)
     mask[50] = True
@@ -68,7 +83,9 @@ def test_calibrate_reports_and_leaves_out_the_airborne_share(rough):
     text = result.extra["tyre lift-off"]
     assert "airborne" in text and "left out of the fit" in text
     share = float(text.split(" %")[0])
-    assert share == pytest.approx(100 * truth.mean(), abs=100 * 0.3 * truth.mean() + 0.05)
+    # The mask at the tyre fit's mu/ms (the start car's found 1.25 % of 11 %).
+    assert share == pytest.approx(100 * truth.mean(), abs=100 * 0.15 * truth.mean() + 0.05)
     assert "tyre lift-off" in result.gain_file.provenance.notes
     car = result.gain_file.car
-    assert car.kt / car.ms == pytest.approx(HOPPER.kt / HOPPER.ms, rel=0.05)
+    assert car.kt / car.ms == pytest.approx(HOPPER.kt / HOPPER.ms, rel=0.01)
+    assert car.mu / car.ms == pytest.approx(HOPPER.mu / HOPPER.ms, rel=0.01)

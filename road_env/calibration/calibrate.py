@@ -348,8 +348,10 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         if reference:
             parameters = identification.parameters()
             if retune_budget > 0:
+                # The first channel's estimate (the sprung one where it was fitted): the
+                # unsprung channel's is an upper bound, the wheel carries road near Nyquist.
                 noise = (float(noise_std) if noise_std is not None
-                         else float(np.mean(identification.noise_std)))
+                         else float(identification.noise_std[0]))
                 tuned = retune_gains(car, identification.plant(car0.ms, start.sensors),
                                      start.sensors, start.G, start.H, fs,
                                      highpass=start.highpass, drives=drives, noise_std=noise,

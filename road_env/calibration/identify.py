@@ -51,6 +51,7 @@ from road_env.calibration.drives import (
     check_drives,
 )
 from road_env.calibration.liftoff import airborne_mask, spread_mask
+from road_env.calibration.reference import reference_tyre_ratios
 from road_env.calibration.spectra import accelerometer_noise_std
 from road_env.plants.linear import LinearQuarterCar
 from road_env.plants.nonlinear_quarter_car import NonlinearQuarterCar
@@ -163,8 +164,9 @@ class CarIdentification:
         Share of the fitted samples where the fitted car's tyre is off the road.
     measured_airborne_share : float or None
         Share of the samples found airborne from both accelerometers
-        (:func:`road_env.calibration.liftoff.airborne_mask`, at the start car's ``mu/ms``)
-        and left out of the fit; None when no drive has both.
+        (:func:`road_env.calibration.liftoff.airborne_mask`, at the ``mu/ms`` of
+        :func:`_mask_ratio`, the threshold's noise from the sprung channel) and left out of
+        the fit; None when no drive has both.
     sensors : str
         The channels fitted.
     evaluations : int
@@ -264,8 +266,13 @@ class _Problem:
             keep = np.ones(window.stop - window.start)
             if drive.sensors == "both":
                 # Tyre lift-off, found from both accelerometers, is left out of the fit.
+                # The sprung channel's noise: the unsprung channel's estimate is an upper
+                # bound (the wheel still carries road near Nyquist).
                 flags = airborne_mask(drive.accelerations, mu_per_ms,
-                                      noise_std=float(np.mean(noise)))[window]
+                                      noise_std=noise[channels.index("sprung_accel")]
+                                      if "sprung_accel" in channels else
+                                      accelerometer_noise_std(drive.channel("sprung_accel"),
+                                                              fs))[window]
                 airborne += int(flags.sum())
                 measured_samples += flags.size
                 keep[spread_mask(flags, fs)] = 0.0
@@ -399,7 +406,7 @@ def identify_car(drives: list[Drive] | tuple[Drive, ...], start: QuarterCar, *,
             drive.channel(name)  # CalibrationError naming the drive when absent
     sensors = {("sprung_accel",): "sprung", ("unsprung_accel",): "unsprung"}.get(
         tuple(channels), "both")
-    problem = _Problem(tuple(drives), tuple(channels), start.mu / start.ms)
+    problem = _Problem(tuple(drives), tuple(channels), _mask_ratio(drives, start))
     ratios0 = np.array([start.ks, start.cs, start.kt, start.mu]) / start.ms
 
     # Stage 1: the linear car from the start; from scaled starts too when that fit leaves
@@ -497,6 +504,24 @@ def identify_car(drives: list[Drive] | tuple[Drive, ...], start: QuarterCar, *,
         noise_std=tuple(problem.noise[:len(channels)]), airborne_share=airborne,
         measured_airborne_share=problem.measured_airborne, sensors=sensors,
         evaluations=problem.evaluations)
+
+
+def _mask_ratio(drives: tuple[Drive, ...], start: QuarterCar) -> float:
+    """``mu/ms`` for the lift-off mask: the reference tyre fit's where every drive has both
+    accelerometers (linear least squares, its own mask iterated; within 1.2 % of the true
+    ratio on a drive 11 % airborne at 200 Hz, where the start car's finds 1.25 % of the
+    samples airborne and that fit's 11.25 %), else the start car's."""
+    if all(drive.sensors == "both" for drive in drives):
+        try:
+            fit = reference_tyre_ratios(drives)
+        except CalibrationError:
+            pass
+        else:
+            fs = drives[0].fs
+            ratio = (fit.b + 1.0 / (12.0 * fs * fs)) / fit.a  # the car's mu, not the recovery's
+            if math.isfinite(ratio) and ratio > 0:
+                return float(ratio)
+    return start.mu / start.ms
 
 
 def _stds(fit, problem: _Problem, free: np.ndarray) -> np.ndarray:

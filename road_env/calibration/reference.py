@@ -182,13 +182,14 @@ def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
     return _gapped_fit(raws, windows, loads, sigmas, contact, fs, highpass, iterations)
 
 
-#: Relative one-sigma floor of the gapped fit's ratios: the part of its error the noise
-#: does not explain. The first-order-hold double integral's ``dt^2/12`` correction fails
-#: at each take-off and landing (``zu''`` jumps there), and the low-pass spreads what is
-#: left of each flight past the margin: on noise-free drives of the KRC courses
-#: (0.1-43 % airborne, ``docs/guide/calibration.md``) the ratios came out up to 0.25 %
-#: off, 2-7 of the residual's sigmas.
-GAPPED_FLOOR = 0.003
+#: Relative one-sigma floor of the gapped fit's ratios, times ``dt^2 / b`` (``b = mu/kt``,
+#: ``1/b`` the wheel hop's ``w^2``): the part of its error the noise does not explain.
+#: The first-order-hold double integral's ``dt^2/12`` correction fails at each take-off
+#: and landing (``zu''`` jumps there), and the low-pass spreads what is left of each
+#: flight past the margin. Measured on noise-free drives: the KRC courses at 500 Hz
+#: (0.1-43 % airborne, ``(w dt)^2`` about 0.012) up to 0.25 % off; a light car on an
+#: ISO E road at 200 Hz (``(w dt)^2`` 0.11, 10-19 % airborne) 1-6 %.
+GAPPED_FLOOR = 0.25
 #: Seconds per block of the gapped fit's sandwich covariance (its residuals are
 #: correlated over the low-pass's and the spline's spans).
 BLOCK_S = 0.5
@@ -249,8 +250,9 @@ def _gapped_fit(raws: list[np.ndarray], windows: list[slice], loads: list[np.nda
     bread = np.linalg.inv(gram)
     n_blocks = score.shape[0]
     cov = bread @ (score.T @ score) @ bread * n_blocks / max(n_blocks - 2, 1)
-    a_std = math.hypot(math.sqrt(cov[0, 0]), GAPPED_FLOOR * coef[0])
-    b_std = math.hypot(math.sqrt(cov[1, 1]), GAPPED_FLOOR * coef[1])
+    floor = GAPPED_FLOOR / (fs * fs * coef[1])
+    a_std = math.hypot(math.sqrt(cov[0, 0]), floor * coef[0])
+    b_std = math.hypot(math.sqrt(cov[1, 1]), floor * coef[1])
     total = sum(keep.size for keep in contact)
     return ReferenceFit(float(coef[0]), float(coef[1]), a_std, b_std,
                         math.sqrt(squares / max(kept, 1)), float(1.0 - kept / total))
