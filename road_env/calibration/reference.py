@@ -15,11 +15,11 @@ recovered road against the surveyed one, the observer's gains held at the start 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.interpolate
 import scipy.signal
 
 from road_env.calibration.blind import wheel_travel
@@ -85,23 +85,47 @@ def _band_filter(highpass: HighPass, fs: float) -> tuple[np.ndarray, float, floa
     return sos, float(np.mean(power)), float(np.mean(power / (2 * np.pi * freqs) ** 2))
 
 
-def _low_filter(fs: float) -> tuple[np.ndarray, float]:
-    """The gapped fit's zero-phase low-pass at :data:`LOWPASS_HZ` (no high-pass: its
-    B-spline takes that place) and the white-noise power it passes per unit variance."""
-    sos = scipy.signal.butter(4, min(LOWPASS_HZ, 0.4 * fs), fs=fs, output="sos")
-    freqs = np.fft.rfftfreq(1 << 16, 1.0 / fs)[1:]
-    _, response = scipy.signal.sosfreqz(sos, worN=freqs, fs=fs)
-    return sos, float(np.mean(np.abs(response) ** 4))
+def _low_filter(fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """The gapped fit's zero-phase low-pass at :data:`LOWPASS_HZ` and the autocorrelation
+    of white noise of unit variance after it, ``r[d]`` for lags ``d >= 0``."""
+    cutoff = min(LOWPASS_HZ, 0.4 * fs)
+    sos = scipy.signal.butter(4, cutoff, fs=fs, output="sos")
+    n = 1 << 16
+    _, response = scipy.signal.sosfreqz(sos, worN=np.fft.rfftfreq(n, 1.0 / fs), fs=fs)
+    lags = np.fft.irfft(np.abs(response) ** 4, n)  # forward and backward
+    return sos, lags[:round(8.0 * fs / cutoff)]  # the rest is below 1e-4 of r[0]
 
 
-def _spline_basis(n: int, fs: float, knot_s: float) -> np.ndarray:
-    """Cubic B-splines over ``n`` samples with knots every about ``knot_s`` seconds,
-    ``(n, n_basis)``: the slow part of ``zr - zu`` (integration constants, the double
-    integral's drift, the road's long waves) that the band-pass's high-pass removes."""
-    t = np.arange(n) / fs
-    inner = np.linspace(0.0, t[-1], max(round(t[-1] / knot_s), 1) + 1)
-    knots = np.concatenate([[0.0] * 3, inner, [t[-1]] * 3])
-    return scipy.interpolate.BSpline.design_matrix(t, knots, 3).toarray()
+def _pieces(keep: np.ndarray, longest: int, shortest: int) -> list[tuple[int, int]]:
+    """The runs of ``keep``, cut into pieces of at most ``longest`` samples; pieces
+    shorter than ``shortest`` dropped."""
+    edges = np.diff(np.concatenate([[0], keep.astype(np.int8), [0]]))
+    out = []
+    for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1),
+                           strict=True):
+        cuts = np.linspace(start, stop, math.ceil((stop - start) / longest) + 1).round()
+        out += [(int(lo), int(hi)) for lo, hi in itertools.pairwise(cuts)
+                if hi - lo >= shortest]
+    return out
+
+
+def _detrended(rows: np.ndarray, pieces: list[tuple[int, int]], lags: np.ndarray
+               ) -> tuple[np.ndarray, float]:
+    """``rows`` ``(n, k)`` over the pieces, each piece less its least-squares line, and the
+    low-passed white noise's expected power left per unit variance (the lines take some)."""
+    parts, noise = [], 0.0
+    for lo, hi in pieces:
+        m = hi - lo
+        t = np.arange(m) - (m - 1) / 2.0
+        q = np.stack([np.full(m, 1.0 / math.sqrt(m)), t / math.sqrt(max(t @ t, 1e-300))], 1)
+        block = rows[lo:hi]
+        parts.append(block - q @ (q.T @ block))
+        # E|P n|^2 = m r0 - sum over the two lines of q' R q (R Toeplitz of r): each is
+        # r0 + 2 sum_d r[d] sum_i q_i q_(i+d).
+        d = np.arange(1, min(m, lags.size))
+        pairs = (m - d) / m + np.correlate(t, t, "full")[m:m + d.size] / max(t @ t, 1e-300)
+        noise += (m - 2) * lags[0] - 2.0 * float(pairs @ lags[d])
+    return np.concatenate(parts), noise
 
 
 def _contact(loads: list[np.ndarray], coef: np.ndarray, sigmas: list[float],
@@ -133,9 +157,9 @@ def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
     Where the tyre leaves the road (:func:`road_env.calibration.liftoff.airborne_mask`
     at the fitted ``mu/ms``, mask and fit iterated to a fixed point), the identity fails
     and a high-pass would spread each flight's error over a second of good samples
-    around it. The fit then runs on the contact samples alone: low-passed only, the
-    high-pass's job done by a cubic B-spline in time (knots every ``0.5 / cutoff_hz``
-    seconds) fitted jointly, which needs no contiguous data (:data:`GAPPED_FLOOR`).
+    around it. The fit then runs on the contact samples alone: low-passed only, each run
+    of them (cut into pieces of ``0.5 / cutoff_hz`` seconds at most) less its own
+    least-squares line in place of the high-pass.
 
     Raises
     ------
@@ -182,80 +206,84 @@ def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
     return _gapped_fit(raws, windows, loads, sigmas, contact, fs, highpass, iterations)
 
 
-#: Relative one-sigma floor of the gapped fit's ratios, times ``dt^2 / b`` (``b = mu/kt``,
-#: ``1/b`` the wheel hop's ``w^2``): the part of its error the noise does not explain.
-#: The first-order-hold double integral's ``dt^2/12`` correction fails at each take-off
-#: and landing (``zu''`` jumps there), and the low-pass spreads what is left of each
-#: flight past the margin. Measured on noise-free drives: the KRC courses at 500 Hz
-#: (0.1-43 % airborne, ``(w dt)^2`` about 0.012) up to 0.25 % off; a light car on an
-#: ISO E road at 200 Hz (``(w dt)^2`` 0.11, 10-19 % airborne) 1-6 %.
-GAPPED_FLOOR = 0.25
+#: Longest contact piece of the gapped fit, in units of the high-pass's ``0.5 / cutoff_hz``
+#: (1 s at 0.5 Hz): each piece loses its own line, as the high-pass takes the slow part.
+PIECE_UNITS = 1.0
+#: Shortest contact piece kept, s (a piece shorter than the margin carries next to nothing
+#: once its line is removed).
+SHORTEST_PIECE_S = 0.02
 #: Seconds per block of the gapped fit's sandwich covariance (its residuals are
-#: correlated over the low-pass's and the spline's spans).
+#: correlated over the low-pass's span and the pieces').
 BLOCK_S = 0.5
+#: Relative one-sigma floor of the gapped fit's ratios, times ``(w dt)^2 = dt^2 / b``
+#: (``b = mu/kt``; ``1/b`` is about the wheel hop's ``w^2``): the part of the error the
+#: residuals do not show, which grows with the sampling's coarseness against the wheel
+#: hop. Measured (``docs/guide/calibration.md``): the KRC courses at 500 Hz
+#: (``(w dt)^2`` 0.012, 0.1-43 % airborne) up to 0.3 % off at 0.02-0.1 % sigma; a light car
+#: on ISO E roads at 200 Hz (0.11, 10-24 % airborne) up to 1.4 % off.
+FLOOR_PER_W_DT2 = 0.2
 
 
 def _gapped_fit(raws: list[np.ndarray], windows: list[slice], loads: list[np.ndarray],
                 sigmas: list[float], contact: list[np.ndarray], fs: float,
                 highpass: HighPass, iterations: int) -> ReferenceFit:
-    """The contact samples' fit of :func:`reference_tyre_ratios`, iterated with its mask."""
-    low, noise_share = _low_filter(fs)
-    knot_s = 0.5 / highpass.cutoff_hz
-    ys, xs, bases = [], [], []
-    for raw, window in zip(raws, windows, strict=True):
-        rows = scipy.signal.sosfiltfilt(low, raw, axis=-1)[:, window]
-        ys.append(rows[0])
-        xs.append(rows[1:].T)
-        bases.append(_spline_basis(rows.shape[1], fs, knot_s))
+    """The contact samples' fit of :func:`reference_tyre_ratios`, iterated with its mask.
+
+    Each run of contact samples (cut into pieces of about a second) loses its own
+    least-squares line from target and regressors: the integration constants, the double
+    integral's drift, and the velocity error the first-order hold makes where ``zu''``
+    jumps at take-off and landing (with one spline over the whole drive instead, the light
+    car of ``tests/test_reference_liftoff.py`` came out 1-17 % off; with the lines, 0.1-1 %).
+    """
+    low, lags = _low_filter(fs)
+    longest = max(round(PIECE_UNITS * 0.5 / highpass.cutoff_hz * fs), 3)
+    shortest = max(round(SHORTEST_PIECE_S * fs), 3)
+    filtered = [scipy.signal.sosfiltfilt(low, raw, axis=-1)[:, window].T
+                for raw, window in zip(raws, windows, strict=True)]
 
     def solve(keeps: list[np.ndarray]):
-        """Ratios, residual and the regressors with the splines projected out."""
-        parts, residuals, coefs = [], [], []
-        gram, moment = np.zeros((2, 2)), np.zeros(2)
-        for y, x, basis, keep, sigma in zip(ys, xs, bases, keeps, sigmas, strict=True):
-            b = basis[keep][:, np.any(basis[keep] != 0, axis=0)]
-            # Frisch-Waugh: the splines projected out of target and regressors.
-            q, _ = np.linalg.qr(b)
-            yk, xk = y[keep], x[keep]
-            yt, xt = yk - q @ (q.T @ yk), xk - q @ (q.T @ xk)
-            gram += xt.T @ xt - keep.sum() * sigma ** 2 * noise_share * np.eye(2)
-            moment += xt.T @ yt
-            parts.append((yt, xt, keep))
-        coefs = np.linalg.solve(gram, moment)
-        for yt, xt, keep in parts:
-            residuals.append((yt - xt @ coefs, xt, keep))
-        return coefs, residuals
+        gram, moment, parts = np.zeros((2, 2)), np.zeros(2), []
+        for rows, keep, sigma in zip(filtered, keeps, sigmas, strict=True):
+            pieces = _pieces(keep, longest, shortest)
+            if not pieces:
+                continue
+            flat, noise = _detrended(rows, pieces, lags)
+            gram += flat[:, 1:].T @ flat[:, 1:] - sigma ** 2 * noise * np.eye(2)
+            moment += flat[:, 1:].T @ flat[:, 0]
+            parts.append((flat, pieces))
+        if not parts:
+            raise CalibrationError("no stretch of the drives keeps the tyre on the road for "
+                                   f"{SHORTEST_PIECE_S:g} s: nothing to fit the tyre on")
+        return np.linalg.solve(gram, moment), parts
 
     for _ in range(iterations):
-        coef, residuals = solve(contact)
+        coef, parts = solve(contact)
         again = _contact(loads, coef, sigmas, fs)
         if all(np.array_equal(a, b) for a, b in zip(again, contact, strict=True)):
             break
         contact = again
-    kept = sum(int(keep.sum()) for keep in contact)
-    if kept < 10 * len(bases[0][0]):
-        raise CalibrationError(f"only {kept / fs:.3g} s of the drives keep the tyre on the "
-                               f"road: too little to fit the tyre")
     # Sandwich covariance over blocks of correlated residuals.
     block = max(round(BLOCK_S * fs), 1)
-    gram, scores, squares = np.zeros((2, 2)), [], 0.0
-    for residual, xt, keep in residuals:
-        gram += xt.T @ xt
-        ids = np.flatnonzero(keep) // block
+    gram, scores, squares, kept = np.zeros((2, 2)), [], 0.0, 0
+    for flat, pieces in parts:
+        x, residual = flat[:, 1:], flat[:, 0] - flat[:, 1:] @ coef
+        gram += x.T @ x
+        ids = np.concatenate([np.arange(lo, hi) for lo, hi in pieces]) // block
         score = np.zeros((int(ids.max()) + 1, 2))
-        np.add.at(score, ids, xt * residual[:, None])
+        np.add.at(score, ids, x * residual[:, None])
         scores.append(score[np.any(score != 0, axis=1)])
         squares += float(residual @ residual)
+        kept += residual.size
     score = np.concatenate(scores)
     bread = np.linalg.inv(gram)
-    n_blocks = score.shape[0]
-    cov = bread @ (score.T @ score) @ bread * n_blocks / max(n_blocks - 2, 1)
-    floor = GAPPED_FLOOR / (fs * fs * coef[1])
-    a_std = math.hypot(math.sqrt(cov[0, 0]), floor * coef[0])
-    b_std = math.hypot(math.sqrt(cov[1, 1]), floor * coef[1])
+    cov = bread @ (score.T @ score) @ bread * score.shape[0] / max(score.shape[0] - 2, 1)
     total = sum(keep.size for keep in contact)
-    return ReferenceFit(float(coef[0]), float(coef[1]), a_std, b_std,
-                        math.sqrt(squares / max(kept, 1)), float(1.0 - kept / total))
+    floor = FLOOR_PER_W_DT2 / (fs * fs * abs(float(coef[1])))
+    return ReferenceFit(float(coef[0]), float(coef[1]),
+                        math.hypot(math.sqrt(cov[0, 0]), floor * float(coef[0])),
+                        math.hypot(math.sqrt(cov[1, 1]), floor * float(coef[1])),
+                        math.sqrt(squares / max(kept, 1)),
+                        float(1.0 - kept / total))
 
 
 @dataclass(frozen=True)
