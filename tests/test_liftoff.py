@@ -59,9 +59,10 @@ def test_the_mask_needs_the_identified_mu_per_ms(rough):
     start = airborne_mask(rs.measured[0], THESIS_CAR.mu / THESIS_CAR.ms, noise_std=sigma)
     assert np.mean(start[truth]) < 0.2
     fit = reference_tyre_ratios([Drive(rs.measured[0], rs.fs, "both", 8.0, rs.road[0])])
-    assert fit.b / fit.a == pytest.approx(HOPPER.mu / HOPPER.ms, rel=0.02)
-    found = airborne_mask(rs.measured[0], fit.b / fit.a, noise_std=sigma)
-    assert np.mean(found[truth]) > 0.98 and found.sum() <= 1.05 * truth.sum()
+    mu_per_ms = (fit.b + 1 / (12 * rs.fs ** 2)) / fit.a  # the car's mu, not the recovery's
+    assert mu_per_ms == pytest.approx(HOPPER.mu / HOPPER.ms, rel=0.01)
+    found = airborne_mask(rs.measured[0], mu_per_ms, noise_std=sigma)
+    assert np.all(found[truth]) and found.sum() <= 1.05 * truth.sum()
 
 
 def test_spread_and_bad_input():
