@@ -40,7 +40,11 @@ from road_env.calibration.reference import (
     car_from_ratios,
     reference_tyre_ratios,
 )
-from road_env.calibration.reliability import blind_problems, reference_problems
+from road_env.calibration.reliability import (
+    blind_problems,
+    reference_problems,
+    tyre_reference_problems,
+)
 from road_env.calibration.retune import retune_gains
 from road_env.calibration.spectra import accelerometer_noise_std
 from road_env.calibration.speeds import (
@@ -259,7 +263,7 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         it (the message says why and what would help).
     """
     drives = tuple(drives)
-    identification = None
+    identification = tyre_reference = None
     method = start.method if method is None else method
     if method not in ("tyre-force", "observer"):
         raise ValueError(f"method must be 'tyre-force' or 'observer', got {method!r}")
@@ -283,6 +287,7 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
     if method == "tyre-force":
         if reference:
             fit = reference_tyre_ratios(drives, start.highpass, noise_std=noise_std)
+            tyre_reference = fit
             a, b, a_std, b_std = fit.a, fit.b, fit.a_std, fit.b_std
             extra["reference residual"] = f"{fit.residual_rms:.3g} m RMS after the band-pass"
             extra["tyre lift-off dropped"] = f"{100 * fit.lift_off_share:.2f} % of samples"
@@ -384,6 +389,8 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
                                    relative_stds=(a_std / a, b_std / b))
     if identification is not None:
         problems += reference_problems(identification)
+    if tyre_reference is not None:
+        problems += tyre_reference_problems(tyre_reference)
     if problems and not force:
         raise UnreliableCalibration(
             f"the data cannot support a {kind} calibration: {'; '.join(problems)}. "

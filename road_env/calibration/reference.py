@@ -233,7 +233,8 @@ def _gapped_fit(raws: list[np.ndarray], windows: list[slice], loads: list[np.nda
     least-squares line from target and regressors: the integration constants, the double
     integral's drift, and the velocity error the first-order hold makes where ``zu''``
     jumps at take-off and landing (with one spline over the whole drive instead, the light
-    car of ``tests/test_reference_liftoff.py`` came out 1-17 % off; with the lines, 0.1-1 %).
+    car of ``tests/test_reference_liftoff.py`` on ISO E roads at 200 and 500 Hz came out
+    0.4-17 % off; with the lines, 0.04-1.4 %).
     """
     low, lags = _low_filter(fs)
     longest = max(round(PIECE_UNITS * 0.5 / highpass.cutoff_hz * fs), 3)
@@ -250,7 +251,7 @@ def _gapped_fit(raws: list[np.ndarray], windows: list[slice], loads: list[np.nda
             flat, noise = _detrended(rows, pieces, lags)
             gram += flat[:, 1:].T @ flat[:, 1:] - sigma ** 2 * noise * np.eye(2)
             moment += flat[:, 1:].T @ flat[:, 0]
-            parts.append((flat, pieces))
+            parts.append((flat, pieces, sigma ** 2 * noise / flat.shape[0]))
         if not parts:
             raise CalibrationError("no stretch of the drives keeps the tyre on the road for "
                                    f"{SHORTEST_PIECE_S:g} s: nothing to fit the tyre on")
@@ -265,7 +266,7 @@ def _gapped_fit(raws: list[np.ndarray], windows: list[slice], loads: list[np.nda
     # Sandwich covariance over blocks of correlated residuals.
     block = max(round(BLOCK_S * fs), 1)
     gram, scores, squares, kept = np.zeros((2, 2)), [], 0.0, 0
-    for flat, pieces in parts:
+    for flat, pieces, _ in parts:
         x, residual = flat[:, 1:], flat[:, 0] - flat[:, 1:] @ coef
         gram += x.T @ x
         ids = np.concatenate([np.arange(lo, hi) for lo, hi in pieces]) // block
@@ -279,11 +280,40 @@ def _gapped_fit(raws: list[np.ndarray], windows: list[slice], loads: list[np.nda
     cov = bread @ (score.T @ score) @ bread * score.shape[0] / max(score.shape[0] - 2, 1)
     total = sum(keep.size for keep in contact)
     floor = FLOOR_PER_W_DT2 / (fs * fs * abs(float(coef[1])))
-    return ReferenceFit(float(coef[0]), float(coef[1]),
-                        math.hypot(math.sqrt(cov[0, 0]), floor * float(coef[0])),
-                        math.hypot(math.sqrt(cov[1, 1]), floor * float(coef[1])),
-                        math.sqrt(squares / max(kept, 1)),
-                        float(1.0 - kept / total))
+    std = np.hypot(np.sqrt(np.diag(cov)), floor * np.abs(coef))
+    std = np.maximum(std, _segment_scatter(parts))
+    return ReferenceFit(float(coef[0]), float(coef[1]), float(std[0]), float(std[1]),
+                        math.sqrt(squares / max(kept, 1)), float(1.0 - kept / total))
+
+
+#: Groups of contact pieces, in time order, whose separate fits test the stated sigma.
+SCATTER_GROUPS = 8
+
+
+def _segment_scatter(parts: list[tuple[np.ndarray, list[tuple[int, int]], float]]
+                     ) -> np.ndarray:
+    """The sigma of the whole fit that the scatter of :data:`SCATTER_GROUPS` separate fits
+    (contiguous groups of the contact pieces) shows: what the residuals cannot, such as a
+    stretch where the tyre model fails; zero with too few pieces."""
+    rows = []
+    for flat, pieces, noise in parts:
+        ends = np.cumsum([hi - lo for lo, hi in pieces])[:-1]
+        rows += [(piece, noise) for piece in np.split(flat, ends)]
+    if len(rows) < SCATTER_GROUPS:
+        return np.zeros(2)
+    sizes = np.cumsum([r.shape[0] for r, _ in rows])
+    group = np.minimum((SCATTER_GROUPS * (sizes - 1)) // sizes[-1], SCATTER_GROUPS - 1)
+    fits = []
+    for g in range(SCATTER_GROUPS):
+        members = [(r, noise) for (r, noise), k in zip(rows, group, strict=True) if k == g]
+        gram = sum((r[:, 1:].T @ r[:, 1:] - noise * r.shape[0] * np.eye(2)
+                    for r, noise in members), np.zeros((2, 2)))
+        moment = sum((r[:, 1:].T @ r[:, 0] for r, _ in members), np.zeros(2))
+        if members and np.all(np.linalg.eigvalsh(gram) > 0):  # a long piece may fill two
+            fits.append(np.linalg.solve(gram, moment))
+    if len(fits) < SCATTER_GROUPS // 2:
+        return np.zeros(2)
+    return np.std(np.array(fits), axis=0, ddof=1) / math.sqrt(len(fits))
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,9 @@ and the body mode (``ms/kt``); where the accelerometer noise covers most of the 
 around either, nothing fixes them.
 
 A reference (output-error) calibration is refused when one of the four ratios is not
-identified (its one-sigma above 25 %).
+identified (its one-sigma above 25 %); a reference tyre fit
+(:func:`~road_env.calibration.reference.reference_tyre_ratios`) likewise, and where more
+than :data:`MAX_REFERENCE_DROPPED` of the samples were left out as lift-off.
 """
 
 from __future__ import annotations
@@ -31,10 +33,11 @@ import numpy as np
 
 from road_env.calibration.blind import SpectralFit
 from road_env.calibration.identify import CarIdentification
+from road_env.calibration.reference import ReferenceFit
 
 __all__ = ["MAX_BLIND_AIRBORNE", "MAX_BLIND_SIGMA", "MAX_MISFIT", "MAX_PRIOR_SHIFT",
-           "MAX_SYSTEMATIC_DB", "MIN_PRIOR_SHIFT", "blind_problems", "reference_problems",
-           "systematic_limit"]
+           "MAX_REFERENCE_DROPPED", "MAX_SYSTEMATIC_DB", "MIN_PRIOR_SHIFT", "blind_problems",
+           "reference_problems", "systematic_limit", "tyre_reference_problems"]
 
 #: Largest misfit (residual power over the periodogram's scatter) a blind fit may leave.
 MAX_MISFIT = 1.25
@@ -58,6 +61,13 @@ MAX_BLIND_SIGMA = 0.25
 #: the noise.
 MIN_MODE_SHARE = 0.5
 MODE_SPAN = 1.3
+#: Largest share of samples a reference tyre fit may leave out as lift-off (with their
+#: margins). Measured (``docs/guide/calibration.md``, tyre lift-off): on the KRC courses up
+#: to 82 % left out (4 in at 8 m/s) still gave the ratios within 0.3 %, and a light car on
+#: ISO F-H roads within 1 % up to 97 %; but once, 94 % left out (class H, 30 m/s), the
+#: fit and its mask settled 15 % off at 12 sigma: the contact left is then the landings'
+#: impacts alone.
+MAX_REFERENCE_DROPPED = 0.9
 
 
 def systematic_limit(fit: SpectralFit) -> float:
@@ -189,4 +199,23 @@ def reference_problems(identification: CarIdentification) -> list[str]:
             f"{100 * identification.relative_residual:.3g} % of the signal in the band); "
             f"what would help: check that the profile is on the drive's time base and is the "
             f"road under this wheel")
+    return problems
+
+
+def tyre_reference_problems(fit: ReferenceFit) -> list[str]:
+    """Why a reference tyre fit cannot be trusted; empty when it can."""
+    problems = []
+    weak = [name for name, value, std in (("ms/kt", fit.a, fit.a_std),
+                                          ("mu/kt", fit.b, fit.b_std))
+            if not (value > 0 and std <= MAX_BLIND_SIGMA * value)]
+    if weak:
+        problems.append(
+            f"the surveyed section does not identify {', '.join(weak)} (one-sigma above "
+            f"{100 * MAX_BLIND_SIGMA:g} %); what would help: a longer or rougher section")
+    if fit.lift_off_share > MAX_REFERENCE_DROPPED:
+        problems.append(
+            f"the wheel is off the road in {100 * fit.lift_off_share:.3g} % of the samples "
+            f"(with their margins; at most {100 * MAX_REFERENCE_DROPPED:g} % is accepted): "
+            f"what touches the road is too little to fit the tyre on; what would help: a "
+            f"lower speed or a smoother surveyed section")
     return problems
