@@ -22,7 +22,9 @@ zero-phase band-pass of both roads after the high-pass, 3 s at each end left out
   flying wheel (the span's error bridged linearly between its edges): what a perfect
   bridge would leave;
 * ``floor``: what the accelerometer noise alone leaves
-  (``road_env.calibration.noise_floor``, true ratios).
+  (``road_env.calibration.noise_floor``, true ratios);
+* ``ms/kt, mu/kt error``: the reference calibration's ratios against the car's, in % and
+  in its stated sigmas, and the share of the calibration drive it left out as lift-off.
 
 ``--weights W ...`` adds one column per chord weight of the bridge
 (``road_env.runtime.airborne.bridge_fill``, offline on the runtime's spans: the stream
@@ -148,9 +150,10 @@ def main(argv: list[str] | None = None) -> int:
           f" m/s, up to {args.duration:g} s at {FS:g} Hz; relative RMS error 1-20 Hz\n")
     print("| course | car | m/s | airborne % (true, found) | all: no bridge | all: bridge | "
           "outside: no bridge | outside: bridge | inside: no bridge | inside: bridge | "
-          "outside own: no bridge | outside own: bridge | road known | floor |"
+          "outside own: no bridge | outside own: bridge | road known | floor | "
+          "ms/kt, mu/kt error % (sigmas); left out |"
           + "".join(f" chord {w:g} |" for w in args.weights))
-    print("| --- " * (14 + len(args.weights)) + "|")
+    print("| --- " * (15 + len(args.weights)) + "|")
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     for course, profile in courses.items():
@@ -167,12 +170,18 @@ def main(argv: list[str] | None = None) -> int:
                                               name=f"{course} {args.calibration_speed:g} m/s")],
                                 method="tyre-force")
                 gain_file, how = cal.gain_file, "reference"
+                a0, b0 = car.ratios(FS)
+                (a, a_std), (b, b_std) = cal.parameters["ms/kt"], cal.parameters["mu/kt"]
+                ratio_cell = (f"{100 * (a / a0 - 1):+.2f} ({(a - a0) / a_std:+.1f}), "
+                              f"{100 * (b / b0 - 1):+.2f} ({(b - b0) / b_std:+.1f}); "
+                              f"{cal.extra.get('tyre lift-off dropped', '?')}")
             except (CalibrationError, ValueError) as error:
                 print(f"  {course} x {car_name}: reference calibration refused ({error}); "
                       "the true ratios instead", file=sys.stderr)
                 gain_file = GainFile.create_tyre_force(
                     THESIS_CAR, FS, TyreForceRecovery(car.ratios(FS), start.tyre_force.leak))
                 how = "true ratios"
+                ratio_cell = "refused"
             true = TyreForceRecovery(car.ratios(FS), gain_file.tyre_force.leak)
             for speed in args.speeds:
                 drive = drive_profile(rng, car, profile, speed, FS, seconds(speed))
@@ -193,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
                 cells = cells[:4]
                 print(f"| {course} | {car_name}{'' if how == 'reference' else ' (true)'} | "
                       f"{speed:g} | {100 * truth.mean():.2f}, {100 * spans.mean():.2f} | "
-                      f"{' | '.join(cells)} | {known:.3f} | {floor:.3f} |"
+                      f"{' | '.join(cells)} | {known:.3f} | {floor:.3f} | {ratio_cell} |"
                       + "".join(f" {w} |" for w in weights), flush=True)
             print(f"  {course} x {car_name} done, {time.perf_counter() - t0:.0f} s",
                   file=sys.stderr, flush=True)
