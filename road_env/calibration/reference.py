@@ -3,8 +3,11 @@
 Tyre ratios (:func:`reference_tyre_ratios`): the tyre force gives, while the tyre is on the
 road, ``hp(zr - zu) = a hp(zs'') + b hp(zu'')`` with ``zu`` double-integrated as the
 recovery does and ``hp`` the comparison's zero-phase high-pass (which removes the
-integration constants): linear least squares, exact on noise-free linear data. Samples
-where the fitted tyre force says the tyre left the road are dropped and the fit repeated.
+integration constants): linear least squares, exact on noise-free linear data. Where the
+tyre leaves the road (:func:`road_env.calibration.liftoff.airborne_mask` at the fitted
+``mu/ms``), the high-pass would spread each flight's error over its neighbours: the fit
+then runs on the contact samples alone, low-passed, each run of them less its own line,
+mask and fit iterated to a fixed point.
 
 Observer car (:func:`reference_observer_ratios`): the observer's dynamics depend on the car
 only through ``ks/ms``, ``cs/ms``, ``kt/ms`` and ``mu/ms``, and its recovered road is not
@@ -164,7 +167,8 @@ def reference_tyre_ratios(drives: list[Drive] | tuple[Drive, ...],
     Raises
     ------
     CalibrationError
-        Too short, one sensor where two are needed, or no profile.
+        Too short, one sensor where two are needed, no profile, or a fit that is not a
+        car or keeps no stretch of contact to fit on.
     """
     drives = check_drives(drives, need_both=True, need_speed=False, need_road=True,
                           min_duration=MIN_REFERENCE_DURATION_S)
