@@ -88,3 +88,26 @@ def test_refused_where_the_wheel_is_almost_always_in_the_air():
         calibrate(start, [drive])
     result = calibrate(start, [drive], force=True)
     assert "UNRELIABLE" in result.gain_file.provenance.notes
+
+
+def test_fit_check_scores_the_road_away_from_the_flights():
+    from road_env.calibration.quality import _away_from_flights, fit_problems, reference_error
+    from road_env.runtime import StreamingRecoverer
+
+    drive, _ = hopper_drive("E", 12.0)
+    start = GainFile.create_tyre_force(THESIS_CAR, FS)
+    result = calibrate(start, [drive])
+    recoverer = StreamingRecoverer(result.gain_file, on_bad="hold")
+    rows = np.vstack([recoverer.push(drive.accelerations.T, np.arange(drive.n_samples) / FS),
+                      recoverer.finish()])
+    truth = result.gain_file.highpass.zero_phase(drive.road, FS)[500:-500]
+    every = np.linalg.norm(rows[500:-500, 1] - truth) / np.linalg.norm(truth)
+    assert reference_error(result.gain_file, [drive]) < 0.5 * every
+    assert fit_problems(result, start, [drive]).problems == ()
+    # The margin where it leaves a quarter; the spans alone where not; all where nothing.
+    keep, flights = np.ones(1000, dtype=bool), np.zeros(1000, dtype=bool)
+    flights[100:110] = True
+    assert _away_from_flights(keep, flights, 100.0).sum() == 1000 - 60
+    flights[::40] = True
+    assert _away_from_flights(keep, flights, 100.0).sum() == 1000 - flights.sum()
+    assert _away_from_flights(keep, np.ones(1000, dtype=bool), 100.0).all()
