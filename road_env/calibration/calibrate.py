@@ -45,7 +45,11 @@ from road_env.calibration.reference import (
     car_from_ratios,
     reference_tyre_ratios,
 )
-from road_env.calibration.reliability import blind_problems, reference_problems
+from road_env.calibration.reliability import (
+    blind_problems,
+    reference_problems,
+    tyre_reference_problems,
+)
 from road_env.calibration.retune import (
     SCORE_BAND_HZ,
     retune_gains,
@@ -319,7 +323,7 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         it (the message says why and what would help).
     """
     drives = tuple(drives)
-    identification = None
+    identification = tyre_reference = None
     method = start.method if method is None else method
     if method not in ("tyre-force", "observer"):
         raise ValueError(f"method must be 'tyre-force' or 'observer', got {method!r}")
@@ -343,6 +347,7 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
     if method == "tyre-force":
         if reference:
             fit = reference_tyre_ratios(drives, start.highpass, noise_std=noise_std)
+            tyre_reference = fit
             a, b, a_std, b_std = fit.a, fit.b, fit.a_std, fit.b_std
             extra["reference residual"] = f"{fit.residual_rms:.3g} m RMS after the band-pass"
             extra["tyre lift-off dropped"] = f"{100 * fit.lift_off_share:.2f} % of samples"
@@ -408,8 +413,10 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
         if reference:
             parameters = identification.parameters()
             if retune_budget > 0:
+                # The first channel's estimate (the sprung one where it was fitted): the
+                # unsprung channel's is an upper bound, the wheel carries road near Nyquist.
                 noise = (float(noise_std) if noise_std is not None
-                         else float(np.mean(identification.noise_std)))
+                         else float(identification.noise_std[0]))
                 tuned = retune_gains(car, identification.plant(car0.ms, start.sensors),
                                      start.sensors, start.G, start.H, fs,
                                      highpass=start.highpass, drives=drives, noise_std=noise,
@@ -450,6 +457,8 @@ def calibrate(start: GainFile, drives: list[Drive] | tuple[Drive, ...], *,
                                    relative_stds=(a_std / a, b_std / b))
     if identification is not None:
         problems += reference_problems(identification)
+    if tyre_reference is not None:
+        problems += tyre_reference_problems(tyre_reference)
     if problems and not force:
         raise UnreliableCalibration(
             f"the data cannot support a {kind} calibration: {'; '.join(problems)}. "
