@@ -7,10 +7,11 @@ bridge joints and potholes on an ISO B road, and every measured profile that
 checkout and ``$ROAD_ENV_PROFILES``, or ``--profiles``), driven from just before their flat
 lead-ins end: roads at ``--speeds``, rough test courses (IRI over 10 m/km) at
 ``--course-speeds``. Cars: ``road_env.road_library.TEST_CARS``
-(nonlinear, lift-off, noise). Each car drives each synthetic road at each speed for
-``--duration`` s at 500 Hz, and the same stretch of each measured profile at every speed
-(``--measured-duration`` s at the slowest): the speed criterion compares one stretch of
-road at several speeds.
+(nonlinear, lift-off, noise), at 500 Hz. Each car drives each synthetic road at each
+speed for ``--duration`` s (the one-drive columns), and one stretch of it at every speed
+(``--stretch`` s at the slowest) for the joint calibration from all speeds; each measured
+profile over one stretch at every speed (``--measured-duration`` s at the slowest) for
+both: the speed criterion compares one stretch of road at several speeds.
 
 For each drive, the relative RMS error in 1-20 Hz (``benchmarks/eval_calibration.py``'s
 ``scores``: zero-phase band-pass of both roads after the high-pass, the ends left out) of
@@ -31,7 +32,7 @@ below the table. The table shows
 the mean over the speeds (worst in brackets).
 
 Run:  python benchmarks/eval_road_set.py [--speeds 8 15 25] [--course-speeds 3 5]
-          [--duration 30] [--measured-duration 60] [--cars compact production]
+          [--duration 30] [--stretch 45] [--measured-duration 60] [--cars compact production]
           [--kinds iso bent concrete] [--profiles DIR_OR_FILE] [--runtime]
 """
 
@@ -129,8 +130,14 @@ def recover(recovery: TyreForceRecovery, measured: np.ndarray, runtime: bool,
 
 def evaluate(kind: str, profile_for: Callable[[float], RoadProfile], car_name: str,
              speeds: list[float], duration: float, runtime: bool, seed: int,
-             same_section: bool = False) -> tuple[dict, list[str]]:
-    """Scores of one car on one road kind at every speed; and the refusals' reasons."""
+             same_section: bool = False, stretch_s: float | None = None
+             ) -> tuple[dict, list[str]]:
+    """Scores of one car on one road kind at every speed; and the refusals' reasons.
+
+    ``duration`` s per drive at each speed (with ``same_section``, at the slowest speed,
+    the same stretch at every speed). The joint calibration from all speeds uses those
+    drives, or with ``stretch_s`` drives of their own over one stretch (``stretch_s`` s at
+    the slowest speed), as the speed criterion needs."""
     car = TEST_CARS[car_name]
     start = GainFile.create_tyre_force(THESIS_CAR, FS)
     true = TyreForceRecovery(car.ratios(FS), start.tyre_force.leak)
@@ -169,6 +176,10 @@ def evaluate(kind: str, profile_for: Callable[[float], RoadProfile], car_name: s
                 speed)[0], a_err=a / a_true - 1, b_err=b / b_true - 1, a_std=a_std / a_true,
                 b_std=b_std / b_true, waviness=cal.spectrum.waviness[0])
         rows.append(row)
+    if stretch_s is not None and len(drives) > 1:
+        distance = stretch_s * min(speeds)
+        drives = [drive_profile(rng, car, profile_for(d.speed), d.speed, FS,
+                                distance / d.speed) for d in drives]
     joint = {"blind_all": math.nan}
     if len(drives) > 1:
         try:
@@ -210,7 +221,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--course-speeds", type=float, nargs="+", default=[3.0, 5.0],
                         help=f"m/s on measured profiles of IRI over {COURSE_IRI:g} m/km "
                              f"(rough test courses; default 3 5); smoother ones at --speeds")
-    parser.add_argument("--duration", type=float, default=30.0, help="s per drive")
+    parser.add_argument("--duration", type=float, default=30.0,
+                        help="s per drive on a synthetic road, at each speed")
+    parser.add_argument("--stretch", type=float, default=45.0,
+                        help="s at the slowest speed of the one stretch of a synthetic road "
+                             "driven at every speed for the joint calibration")
     parser.add_argument("--measured-duration", type=float, default=60.0,
                         help="s per drive on a measured profile at the slowest speed (the "
                              "same stretch at every speed), at most its length")
@@ -235,9 +250,11 @@ def main(argv: list[str] | None = None) -> int:
     roads: dict[str, tuple[Callable[[float], RoadProfile], str, list[float], float]] = {}
     for k, kind in enumerate(args.kinds):
         maker, text = SYNTHETIC[kind]
-        # One road per kind, long enough for the fastest drive, the same at every speed.
+        # One road per kind, long enough for the fastest drive and the stretch, the same
+        # at every speed.
         road = maker(np.random.default_rng(args.seed + k),
-                     max(args.speeds) * args.duration + 10.0)
+                     max(max(args.speeds) * args.duration,
+                         min(args.speeds) * args.stretch) + 10.0)
         roads[kind] = (lambda speed, road=road: road, text, args.speeds, args.duration)
     for name, (profile, source) in measured_roads(paths).items():
         roughness = float(np.mean(iri_of_profile(profile, segment_length=min(
@@ -252,7 +269,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Cars {', '.join(args.cars)} at {', '.join(f'{v:g}' for v in args.speeds)} m/s "
           f"(measured courses of IRI over {COURSE_IRI:g} m/km at "
           f"{', '.join(f'{v:g}' for v in args.course_speeds)} m/s; measured profiles up to "
-          f"{args.measured_duration:g} s), {args.duration:g} s drives at {FS:g} Hz; "
+          f"{args.measured_duration:g} s at the slowest, one stretch at every speed), "
+          f"{args.duration:g} s drives at {FS:g} Hz (the joint calibration of a synthetic "
+          f"road: one stretch at every speed, {args.stretch:g} s at the slowest); "
           f"errors relative RMS 1-20 Hz, mean over the speeds (worst); ratio errors in % "
           f"(+- the stated one sigma) of the joint blind calibration from all speeds\n")
     print("| road | car | airborne % | true ratios | blind 1 drive | blind all speeds | "
@@ -263,9 +282,11 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     for index, (kind, (profile_for, _, speeds, duration)) in enumerate(roads.items()):
         for car_name in args.cars:
+            measured = kind.startswith("measured:")
             result, reasons = evaluate(kind, profile_for, car_name, speeds, duration,
                                        args.runtime, args.seed + 100 * index,
-                                       same_section=kind.startswith("measured:"))
+                                       same_section=measured,
+                                       stretch_s=None if measured else args.stretch)
             all_reasons += reasons
             rows, joint = result["rows"], result["joint"]
             if not rows:
