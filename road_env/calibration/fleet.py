@@ -67,7 +67,7 @@ from road_env.calibration.calibrate import Calibration, UnreliableCalibration, _
 from road_env.calibration.drives import MIN_BLIND_DURATION_S, CalibrationError
 from road_env.calibration.events import EVENT_BAND_HZ, EVENT_THRESHOLD, EVENT_WINDOW_S
 from road_env.calibration.liftoff import airborne_mask
-from road_env.calibration.reliability import blind_problems
+from road_env.calibration.reliability import MAX_BLIND_SIGMA, blind_problems, unidentified
 from road_env.calibration.spectra import LogBins
 from road_env.calibration.speeds import MIN_SPEED_RATIO, SpeedFit, fit_speed_spectra
 from road_env.gainfile import GainFile, Provenance
@@ -101,7 +101,7 @@ FREE_SHAPE = 2
 #: 3.2 % RMS off, least squares 2.2 % and 3.0 %).
 ROBUST: float | None = None
 #: Largest stated relative one-sigma of a ratio that is written without --force.
-MAX_SIGMA = 0.25
+MAX_SIGMA = MAX_BLIND_SIGMA  # the blind and reference calibrations' limit (25 %)
 #: Fewest windows a speed bin needs to enter a fit.
 MIN_WINDOWS = 2
 #: Suspension band, Hz (as the whole-record suspension fit).
@@ -776,8 +776,8 @@ def fit_fleet(accumulator: SpectralAccumulator, start: tuple[float, float], *,
         problems = blind_problems(fit, [g.speed for g in groups], modes_hz)
     else:
         speed_fit = fit
-    weak = [f"{name} (+-{100 * std / value:.0f} %)" for name, value, std
-            in (("ms/kt", a, a_std), ("mu/kt", b, b_std)) if not std <= MAX_SIGMA * value]
+    weak = [f"{name} (+-{100 * std:.0f} %)" for name, std
+            in unidentified((("ms/kt", a, a_std), ("mu/kt", b, b_std)), MAX_SIGMA)]
     if weak:
         problems.append(f"the drives do not fix {' and '.join(weak)}: beyond the "
                         f"+-{100 * MAX_SIGMA:g} % a calibration may state; what would help: "

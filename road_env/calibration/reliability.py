@@ -36,8 +36,8 @@ from road_env.calibration.identify import CarIdentification
 from road_env.calibration.reference import ReferenceFit
 
 __all__ = ["MAX_BLIND_AIRBORNE", "MAX_BLIND_SIGMA", "MAX_MISFIT", "MAX_PRIOR_SHIFT",
-           "MAX_REFERENCE_DROPPED", "MAX_SYSTEMATIC_DB", "MIN_PRIOR_SHIFT", "blind_problems",
-           "reference_problems", "systematic_limit", "tyre_reference_problems"]
+           "MAX_SYSTEMATIC_DB", "MIN_PRIOR_SHIFT", "blind_problems", "reference_problems",
+           "systematic_limit", "tyre_reference_problems", "unidentified"]
 
 #: Largest misfit (residual power over the periodogram's scatter) a blind fit may leave.
 MAX_MISFIT = 1.25
@@ -68,6 +68,15 @@ MODE_SPAN = 1.3
 #: fit and its mask settled 15 % off at 12 sigma: the contact left is then the landings'
 #: impacts alone.
 MAX_REFERENCE_DROPPED = 0.9
+
+
+def unidentified(ratios: tuple[tuple[str, float, float], ...],
+                 limit: float = MAX_BLIND_SIGMA) -> list[tuple[str, float]]:
+    """The ratios not identified: ``(name, one-sigma over value)`` of each
+    ``(name, value, one-sigma)`` whose value is not positive or whose sigma is above
+    ``limit`` of it (NaN included)."""
+    return [(name, std / value if value else math.inf) for name, value, std in ratios
+            if not (value > 0 and std <= limit * value)]
 
 
 def systematic_limit(fit: SpectralFit) -> float:
@@ -144,9 +153,8 @@ def blind_problems(fit: SpectralFit, speeds: list[float],
     problems = []
     helps = _what_helps(speeds)
     if relative_stds is not None:
-        weak = [f"{name} (+-{100 * std:.0f} %)" for name, std
-                in zip(("ms/kt", "mu/kt"), relative_stds, strict=True)
-                if not std <= MAX_BLIND_SIGMA]
+        weak = [f"{name} (+-{100 * std:.0f} %)" for name, std in unidentified(
+            (("ms/kt", 1.0, relative_stds[0]), ("mu/kt", 1.0, relative_stds[1])))]
         if weak:
             problems.append(
                 f"the drives do not identify {' and '.join(weak)}: one-sigma above "
@@ -205,9 +213,8 @@ def reference_problems(identification: CarIdentification) -> list[str]:
 def tyre_reference_problems(fit: ReferenceFit) -> list[str]:
     """Why a reference tyre fit cannot be trusted; empty when it can."""
     problems = []
-    weak = [name for name, value, std in (("ms/kt", fit.a, fit.a_std),
-                                          ("mu/kt", fit.b, fit.b_std))
-            if not (value > 0 and std <= MAX_BLIND_SIGMA * value)]
+    weak = [name for name, _ in unidentified((("ms/kt", fit.a, fit.a_std),
+                                              ("mu/kt", fit.b, fit.b_std)))]
     if weak:
         problems.append(
             f"the surveyed section does not identify {', '.join(weak)} (one-sigma above "
